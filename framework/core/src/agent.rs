@@ -1,0 +1,94 @@
+//! The agent trait: acts, observes transitions, learns, and saves its full state.
+
+use crate::obs::{Action, Obs};
+use crate::Result;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Named scalar diagnostics (loss, mean Q, ε, …).
+pub type Metrics = BTreeMap<String, f64>;
+
+/// How an agent should choose an action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActMode {
+    /// Training: follow the exploration policy (e.g. ε-greedy).
+    Explore,
+    /// Evaluation: the greedy policy, with no effect on the agent's state or random stream.
+    Greedy,
+}
+
+/// One step of experience, as the agent sees it (through its view of the env).
+#[derive(Debug, Clone, Copy)]
+pub struct Transition<'a> {
+    /// The observation the action was chosen in.
+    pub obs: &'a Obs,
+    /// The action taken.
+    pub action: &'a Action,
+    /// The environment's reward.
+    pub reward: f64,
+    /// The reward to learn from: `reward + F` when the scenario has a shaper, else `reward`.
+    pub shaped_reward: f64,
+    /// The observation after the action.
+    pub next_obs: &'a Obs,
+    /// `next_obs` is terminal: do not bootstrap from it.
+    pub terminated: bool,
+    /// The episode was cut short after this step (time limit): bootstrap from `next_obs`.
+    pub truncated: bool,
+}
+
+/// A learning agent.
+///
+/// The runner calls, per episode: [`Agent::begin_episode`], then per step [`Agent::act`],
+/// [`Agent::observe`] and [`Agent::learn`]. The agent decides inside `learn` whether an update is
+/// due (warm-up, learning frequency).
+pub trait Agent: Send {
+    /// Chooses an action for `obs`.
+    fn act(&mut self, obs: &Obs, mode: ActMode) -> Result<Action>;
+    /// Called with the first observation of every training episode.
+    fn begin_episode(&mut self, _obs: &Obs) -> Result<()> {
+        Ok(())
+    }
+    /// Records a transition (e.g. into a replay buffer).
+    fn observe(&mut self, transition: &Transition<'_>) -> Result<()>;
+    /// Runs the updates that are due; returns their diagnostics when one ran.
+    fn learn(&mut self) -> Result<Option<Metrics>>;
+    /// Diagnostics that describe the agent's current state (e.g. `epsilon`).
+    fn state_metrics(&self) -> Metrics {
+        Metrics::new()
+    }
+    /// State values `V(s) = max_a Q(s, a)` for a batch, for agents that have them.
+    fn values(&mut self, _batch: &[Obs]) -> Result<Option<Vec<f64>>> {
+        Ok(None)
+    }
+    /// Writes the agent's full state (networks, optimiser, replay, counters, RNG) into `dir`.
+    fn save(&self, dir: &Path) -> Result<()>;
+    /// Restores what [`Agent::save`] wrote; continuing afterwards is bit-identical.
+    fn load(&mut self, dir: &Path) -> Result<()>;
+}
+
+impl<A: Agent + ?Sized> Agent for Box<A> {
+    fn act(&mut self, obs: &Obs, mode: ActMode) -> Result<Action> {
+        (**self).act(obs, mode)
+    }
+    fn begin_episode(&mut self, obs: &Obs) -> Result<()> {
+        (**self).begin_episode(obs)
+    }
+    fn observe(&mut self, transition: &Transition<'_>) -> Result<()> {
+        (**self).observe(transition)
+    }
+    fn learn(&mut self) -> Result<Option<Metrics>> {
+        (**self).learn()
+    }
+    fn state_metrics(&self) -> Metrics {
+        (**self).state_metrics()
+    }
+    fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
+        (**self).values(batch)
+    }
+    fn save(&self, dir: &Path) -> Result<()> {
+        (**self).save(dir)
+    }
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        (**self).load(dir)
+    }
+}

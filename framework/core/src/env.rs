@@ -1,0 +1,62 @@
+//! The environment trait, with Gymnasium's semantics.
+
+use crate::obs::{Action, Obs};
+use crate::space::Space;
+use crate::Result;
+
+/// Free-form per-step information (Gymnasium's `info` dict), as JSON values.
+pub type Info = serde_json::Map<String, serde_json::Value>;
+
+/// What [`Env::step`] returns.
+#[derive(Debug, Clone)]
+pub struct Step {
+    /// The observation after the action.
+    pub obs: Obs,
+    /// The reward for the transition.
+    pub reward: f64,
+    /// The episode reached a terminal state of the MDP (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut short for a reason outside the MDP (time limit): bootstrap past it.
+    pub truncated: bool,
+    /// Diagnostic information.
+    pub info: Info,
+}
+
+/// A reinforcement-learning environment (Gymnasium's `Env`).
+///
+/// Call [`Env::reset`] before the first [`Env::step`] and after an episode ends
+/// (`terminated || truncated`). `reset(Some(seed))` must make the following episode a pure
+/// function of `seed`; `reset(None)` continues the environment's own random stream.
+/// Errors (including panics caught at the plugin boundary) end the run with a message.
+pub trait Env: Send {
+    /// The space observations belong to.
+    fn observation_space(&self) -> Space;
+    /// The space actions belong to.
+    fn action_space(&self) -> Space;
+    /// Starts a new episode.
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Obs, Info)>;
+    /// Applies one action.
+    fn step(&mut self, action: &Action) -> Result<Step>;
+    /// A human-sized RGB frame (`[H, W, 3]` u8) of the current state, if the env can draw one.
+    fn render(&mut self) -> Result<Option<Obs>> {
+        Ok(None)
+    }
+}
+
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn observation_space(&self) -> Space {
+        (**self).observation_space()
+    }
+    fn action_space(&self) -> Space {
+        (**self).action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Obs, Info)> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        (**self).step(action)
+    }
+    fn render(&mut self) -> Result<Option<Obs>> {
+        (**self).render()
+    }
+}

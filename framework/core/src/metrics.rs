@@ -1,0 +1,168 @@
+//! Metrics tables: CSV files with a fixed header, one row appended and flushed at a time, so a
+//! crash loses nothing already written.
+
+use crate::Result;
+use anyhow::Context;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+/// A cell of a metrics row.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    /// An integer (episode, steps).
+    Int(i64),
+    /// A float (return, loss); NaN or missing values are written as an empty cell.
+    Float(f64),
+    /// Missing.
+    Empty,
+    /// Text (a stop reason).
+    Text(String),
+}
+
+impl From<u64> for Cell {
+    fn from(v: u64) -> Self {
+        Cell::Int(v as i64)
+    }
+}
+impl From<usize> for Cell {
+    fn from(v: usize) -> Self {
+        Cell::Int(v as i64)
+    }
+}
+impl From<f64> for Cell {
+    fn from(v: f64) -> Self {
+        Cell::Float(v)
+    }
+}
+impl From<Option<f64>> for Cell {
+    fn from(v: Option<f64>) -> Self {
+        v.map_or(Cell::Empty, Cell::Float)
+    }
+}
+impl From<&str> for Cell {
+    fn from(v: &str) -> Self {
+        Cell::Text(v.to_string())
+    }
+}
+
+impl Cell {
+    fn write(&self, out: &mut String) {
+        match self {
+            Cell::Int(v) => out.push_str(&v.to_string()),
+            Cell::Float(v) if v.is_finite() => out.push_str(&format!("{v}")),
+            Cell::Float(_) | Cell::Empty => {}
+            Cell::Text(s) if s.contains([',', '"', '\n']) => out.push_str(&format!("\"{}\"", s.replace('"', "\"\""))),
+            Cell::Text(s) => out.push_str(s),
+        }
+    }
+}
+
+/// An append-only CSV table.
+pub struct MetricsTable {
+    path: PathBuf,
+    columns: Vec<String>,
+    file: File,
+    rows: u64,
+}
+
+impl MetricsTable {
+    /// Creates `path` with the header `columns`, or, when it exists with the same header, opens it
+    /// for appending (its rows are counted). A different header is an error.
+    pub fn open(path: &Path, columns: &[&str]) -> Result<MetricsTable> {
+        let header = columns.join(",");
+        let mut rows = 0;
+        if path.exists() {
+            let reader = BufReader::new(File::open(path).with_context(|| format!("reading {}", path.display()))?);
+            let mut lines = reader.lines();
+            let first = lines.next().transpose()?.unwrap_or_default();
+            anyhow::ensure!(
+                first == header,
+                "{} has columns `{first}`, expected `{header}`: move it away or use another --out",
+                path.display()
+            );
+            rows = lines.count() as u64;
+        } else {
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            }
+            std::fs::write(path, format!("{header}\n")).with_context(|| format!("writing {}", path.display()))?;
+        }
+        let file = OpenOptions::new().append(true).open(path).with_context(|| format!("opening {}", path.display()))?;
+        Ok(MetricsTable { path: path.to_path_buf(), columns: columns.iter().map(|c| c.to_string()).collect(), file, rows })
+    }
+
+    /// Keeps only the first `rows` data rows (used on resume, so no row is duplicated or lost).
+    pub fn truncate_to(&mut self, rows: u64) -> Result<()> {
+        let text = std::fs::read_to_string(&self.path)?;
+        let kept: Vec<&str> = text.lines().take(rows as usize + 1).collect();
+        let tmp = self.path.with_extension("csv.tmp");
+        std::fs::write(&tmp, kept.join("\n") + "\n")?;
+        std::fs::rename(&tmp, &self.path)?;
+        self.file = OpenOptions::new().append(true).open(&self.path)?;
+        self.rows = (kept.len() as u64).saturating_sub(1);
+        Ok(())
+    }
+
+    /// The column names.
+    pub fn columns(&self) -> &[String] {
+        &self.columns
+    }
+
+    /// The number of data rows.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends one row (one cell per column) and flushes it to the OS.
+    pub fn append(&mut self, cells: &[Cell]) -> Result<()> {
+        anyhow::ensure!(
+            cells.len() == self.columns.len(),
+            "{}: row has {} cells for {} columns",
+            self.path.display(),
+            cells.len(),
+            self.columns.len()
+        );
+        let mut line = String::new();
+        for (i, c) in cells.iter().enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            c.write(&mut line);
+        }
+        line.push('\n');
+        self.file.write_all(line.as_bytes())?;
+        self.file.flush()?;
+        self.rows += 1;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn appends_reopens_and_truncates() {
+        let dir = std::env::temp_dir().join(format!("rlrt-metrics-{}", std::process::id()));
+        let path = dir.join("t.csv");
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut t = MetricsTable::open(&path, &["episode", "return"]).unwrap();
+        for i in 0..3u64 {
+            t.append(&[i.into(), (i as f64 * 1.5).into()]).unwrap();
+        }
+        drop(t);
+        let mut t = MetricsTable::open(&path, &["episode", "return"]).unwrap();
+        assert_eq!(t.rows(), 3);
+        t.truncate_to(2).unwrap();
+        t.append(&[9u64.into(), Cell::Empty]).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "episode,return\n0,0\n1,1.5\n9,\n");
+        assert!(MetricsTable::open(&path, &["other"]).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

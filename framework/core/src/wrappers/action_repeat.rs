@@ -1,0 +1,44 @@
+use crate::env::{Env, Info, Step};
+use crate::obs::{Action, Obs};
+use crate::space::Space;
+use crate::Result;
+
+/// Repeats every action `repeat` times, summing the rewards; stops early when the episode ends.
+pub struct ActionRepeat<E> {
+    env: E,
+    repeat: usize,
+}
+
+impl<E: Env> ActionRepeat<E> {
+    /// Wraps `env`; `repeat` must be at least 1.
+    pub fn new(env: E, repeat: usize) -> Result<Self> {
+        anyhow::ensure!(repeat >= 1, "ActionRepeat: repeat must be at least 1, got {repeat}");
+        Ok(ActionRepeat { env, repeat })
+    }
+}
+
+impl<E: Env> Env for ActionRepeat<E> {
+    fn observation_space(&self) -> Space {
+        self.env.observation_space()
+    }
+    fn action_space(&self) -> Space {
+        self.env.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Obs, Info)> {
+        self.env.reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        let mut step = self.env.step(action)?;
+        for _ in 1..self.repeat {
+            if step.terminated || step.truncated {
+                break;
+            }
+            let next = self.env.step(action)?;
+            step = Step { reward: step.reward + next.reward, ..next };
+        }
+        Ok(step)
+    }
+    fn render(&mut self) -> Result<Option<Obs>> {
+        self.env.render()
+    }
+}
