@@ -1,0 +1,25 @@
+//! # rlrt-carracing
+//!
+//! Gymnasium's CarRacing-v3 for rlrt: tracks bit-exact with Gymnasium for a given seed, the car
+//! as one rigid body with Box2D's per-wheel friction model, a supersampling renderer matching
+//! the pygame frames, and the LPSA paper's variants (`Paper`, `NoTermination`) and 20 actions.
+//!
+//! One concept per module: [`rng`] (numpy's random stream), [`track`] (track generation),
+//! [`car`] (dynamics), [`contact`] (tile contacts), [`raster`] and [`render`] (drawing),
+//! [`font`] (score digits), [`actions`], [`config`], [`env`] (the environment) and [`bench`].
+
+pub mod actions;
+pub mod bench;
+pub mod car;
+pub mod config;
+pub mod contact;
+pub mod env;
+pub mod font;
+pub mod raster;
+pub mod render;
+pub mod rng;
+pub mod track;
+
+pub use actions::ActionSet;
+pub use config::{CarRacingConfig, Variant};
+pub use env::CarRacing;

@@ -1,0 +1,285 @@
+//! A supersampling rasteriser that reproduces what Gymnasium's pygame pipeline produces: polygons
+//! drawn on a 1000×800 surface with SDL_gfx / pygame fill rules, then area-averaged down
+//! (pygame's `smoothscale`) to the output size.
+//!
+//! Instead of drawing 800 000 pixels and averaging them, we draw only a grid of `ss × ss`
+//! samples per output pixel. A sample stands for one pixel of the virtual 1000×800 surface and
+//! takes exactly the colour the pygame fill rules give that pixel (integer vertices, the same
+//! scanline intersections, inclusive spans), so shapes land where Gymnasium's land. Samples
+//! hold palette indices (one byte); the downsampler emulates smoothscale's truncating two-pass
+//! average (a uniform colour `c` comes out as `c − 2`).
+
+/// An RGB colour.
+pub type Rgb = [u8; 3];
+
+/// Width of Gymnasium's drawing surface.
+pub const WINDOW_W: i32 = 1000;
+/// Height of Gymnasium's drawing surface.
+pub const WINDOW_H: i32 = 800;
+
+/// Which scanline rules a polygon is filled with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FillRule {
+    /// `pygame.gfxdraw.filled_polygon` (SDL_gfx): 16.16 fixed-point intersections, rounded span ends.
+    Gfx,
+    /// `pygame.draw.polygon`: integer intersections, inclusive spans, horizontal edges drawn.
+    Draw,
+}
+
+/// The sample canvas.
+#[derive(Debug, Clone)]
+pub struct Raster {
+    out_w: usize,
+    out_h: usize,
+    ss: usize,
+    sw: usize,
+    sh: usize,
+    buf: Vec<u8>,
+    palette: Vec<Rgb>,
+    /// For window column X in 0..=1000: the first sample column whose window pixel is ≥ X.
+    col_of_x: Vec<usize>,
+    /// For final window row Y in 0..=800: the first sample row whose window row is ≥ Y.
+    row_of_y: Vec<usize>,
+    /// Final window row of each sample row.
+    win_row: Vec<i32>,
+}
+
+impl Raster {
+    /// A canvas producing `out_w × out_h` pixels from `ss × ss` samples per pixel.
+    pub fn new(out_w: usize, out_h: usize, ss: usize) -> Raster {
+        let ss = ss.max(1);
+        let (sw, sh) = (out_w * ss, out_h * ss);
+        let win_col: Vec<i32> =
+            (0..sw).map(|i| ((i as f64 + 0.5) * WINDOW_W as f64 / sw as f64).floor() as i32).collect();
+        let win_row: Vec<i32> =
+            (0..sh).map(|j| ((j as f64 + 0.5) * WINDOW_H as f64 / sh as f64).floor() as i32).collect();
+        let first_at_least = |v: &[i32], x: i32| v.partition_point(|&w| w < x);
+        let col_of_x = (0..=WINDOW_W).map(|x| first_at_least(&win_col, x)).collect();
+        let row_of_y = (0..=WINDOW_H).map(|y| first_at_least(&win_row, y)).collect();
+        Raster { out_w, out_h, ss, sw, sh, buf: vec![0; sw * sh], palette: Vec::new(), col_of_x, row_of_y, win_row }
+    }
+
+    /// Output width in pixels.
+    pub fn width(&self) -> usize {
+        self.out_w
+    }
+
+    /// Output height in pixels.
+    pub fn height(&self) -> usize {
+        self.out_h
+    }
+
+    /// Clears to `colour` and forgets the palette.
+    pub fn clear(&mut self, colour: Rgb) {
+        self.palette.clear();
+        let c = self.colour(colour);
+        self.buf.fill(c);
+    }
+
+    /// The palette index of `colour` (added if new).
+    pub fn colour(&mut self, colour: Rgb) -> u8 {
+        if let Some(i) = self.palette.iter().position(|&c| c == colour) {
+            return i as u8;
+        }
+        assert!(self.palette.len() < 256, "raster palette overflow");
+        self.palette.push(colour);
+        (self.palette.len() - 1) as u8
+    }
+
+    /// Fills the rectangle of final window rows `[y0, y1)` (all columns) with `colour`.
+    pub fn fill_rows(&mut self, y0: i32, y1: i32, colour: u8) {
+        let j0 = self.row_of_y[y0.clamp(0, WINDOW_H) as usize];
+        let j1 = self.row_of_y[y1.clamp(0, WINDOW_H) as usize];
+        self.buf[j0 * self.sw..j1 * self.sw].fill(colour);
+    }
+
+    /// Fills a polygon with integer window vertices (`xs`, `ys`).
+    ///
+    /// `flipped`: the vertices are in the pre-flip frame (Gymnasium draws the world upside down
+    /// and flips the surface), so vertex row `y` lands on final row `799 − y`. Only final rows
+    /// `< max_row` are touched (the indicator bar covers the rest).
+    pub fn fill_polygon(&mut self, xs: &[i32], ys: &[i32], rule: FillRule, flipped: bool, max_row: i32, colour: u8) {
+        let n = xs.len();
+        if n < 3 {
+            return;
+        }
+        let miny = *ys.iter().min().unwrap();
+        let maxy = *ys.iter().max().unwrap();
+        let minx = *xs.iter().min().unwrap();
+        let maxx = *xs.iter().max().unwrap();
+        if maxx < 0 || minx >= WINDOW_W {
+            return;
+        }
+        // final rows covered by vertex rows miny..=maxy
+        let (f0, f1) = if flipped { (WINDOW_H - 1 - maxy, WINDOW_H - 1 - miny) } else { (miny, maxy) };
+        let f0 = f0.max(0);
+        let f1 = f1.min(max_row.min(WINDOW_H) - 1);
+        if f0 > f1 {
+            return;
+        }
+        let j0 = self.row_of_y[f0 as usize];
+        let j1 = self.row_of_y[(f1 + 1) as usize];
+        let mut ints: [i64; 16] = [0; 16];
+        for j in j0..j1 {
+            let fy = self.win_row[j];
+            let y = if flipped { WINDOW_H - 1 - fy } else { fy };
+            let mut k = 0;
+            if rule == FillRule::Draw && miny == maxy {
+                self.span(j, minx, maxx, colour);
+                continue;
+            }
+            for i in 0..n {
+                let prev = if i == 0 { n - 1 } else { i - 1 };
+                let (mut y1, mut y2) = (ys[prev], ys[i]);
+                let (x1, x2);
+                if y1 < y2 {
+                    x1 = xs[prev];
+                    x2 = xs[i];
+                } else if y1 > y2 {
+                    y2 = ys[prev];
+                    y1 = ys[i];
+                    x2 = xs[prev];
+                    x1 = xs[i];
+                } else {
+                    continue;
+                }
+                let hit = match rule {
+                    FillRule::Gfx => (y >= y1 && y < y2) || (y == maxy && y > y1 && y <= y2),
+                    FillRule::Draw => (y >= y1 && y < y2) || (y == maxy && y2 == maxy),
+                };
+                if hit && k < ints.len() {
+                    let (y, y1, y2, x1, x2) = (y as i64, y1 as i64, y2 as i64, x1 as i64, x2 as i64);
+                    ints[k] = match rule {
+                        FillRule::Gfx => ((65536 * (y - y1)) / (y2 - y1)) * (x2 - x1) + 65536 * x1,
+                        FillRule::Draw => (y - y1) * (x2 - x1) / (y2 - y1) + x1,
+                    };
+                    k += 1;
+                }
+            }
+            let ints = &mut ints[..k];
+            ints.sort_unstable();
+            for pair in ints.chunks_exact(2) {
+                let (xa, xb) = match rule {
+                    FillRule::Gfx => {
+                        let a = pair[0] + 1;
+                        let b = pair[1] - 1;
+                        ((a >> 16) + ((a & 32768) >> 15), (b >> 16) + ((b & 32768) >> 15))
+                    }
+                    FillRule::Draw => (pair[0], pair[1]),
+                };
+                self.span(j, xa as i32, xb as i32, colour);
+            }
+            if rule == FillRule::Draw {
+                // horizontal edges strictly inside the polygon's row range
+                for i in 0..n {
+                    let prev = if i == 0 { n - 1 } else { i - 1 };
+                    if ys[i] == y && ys[prev] == y && miny < y && y < maxy {
+                        self.span(j, xs[i].min(xs[prev]), xs[i].max(xs[prev]), colour);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Colours the samples of row `j` whose window column lies in `[xa, xb]`.
+    fn span(&mut self, j: usize, xa: i32, xb: i32, colour: u8) {
+        let (xa, xb) = (xa.min(xb), xa.max(xb));
+        if xb < 0 || xa >= WINDOW_W {
+            return;
+        }
+        let i0 = self.col_of_x[xa.max(0) as usize];
+        let i1 = self.col_of_x[(xb.min(WINDOW_W - 1) + 1) as usize];
+        if i0 < i1 {
+            self.buf[j * self.sw + i0..j * self.sw + i1].fill(colour);
+        }
+    }
+
+    /// Averages the samples down to `out` (`out_h × out_w × 3` bytes, RGB), like smoothscale:
+    /// two truncating passes (X then Y), each losing just under one grey level.
+    pub fn downsample(&self, out: &mut [u8]) {
+        assert_eq!(out.len(), self.out_w * self.out_h * 3);
+        let ss = self.ss;
+        let (kx, dx) = pass_constants(WINDOW_W as usize, self.out_w);
+        let (ky, dy) = pass_constants(WINDOW_H as usize, self.out_h);
+        let inv = 1.0 / ss as f32;
+        for v in 0..self.out_h {
+            for u in 0..self.out_w {
+                let base = v * ss * self.sw + u * ss;
+                let first = self.buf[base];
+                let mut uniform = true;
+                'check: for r in 0..ss {
+                    let row = &self.buf[base + r * self.sw..base + r * self.sw + ss];
+                    for &s in row {
+                        if s != first {
+                            uniform = false;
+                            break 'check;
+                        }
+                    }
+                }
+                let o = &mut out[(v * self.out_w + u) * 3..(v * self.out_w + u) * 3 + 3];
+                if uniform {
+                    let c = self.palette[first as usize];
+                    for ch in 0..3 {
+                        o[ch] = c[ch].saturating_sub(2);
+                    }
+                    continue;
+                }
+                let mut acc = [0f32; 3];
+                for r in 0..ss {
+                    let mut sum = [0u32; 3];
+                    for &s in &self.buf[base + r * self.sw..base + r * self.sw + ss] {
+                        let c = self.palette[s as usize];
+                        sum[0] += c[0] as u32;
+                        sum[1] += c[1] as u32;
+                        sum[2] += c[2] as u32;
+                    }
+                    for ch in 0..3 {
+                        acc[ch] += (sum[ch] as f32 * inv * kx - dx).floor().max(0.0);
+                    }
+                }
+                for ch in 0..3 {
+                    o[ch] = (acc[ch] * inv * ky - dy).floor().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// smoothscale's gain and mean truncation loss for one pass from `src` to `dst` pixels: the
+/// output is `⌊mean·gain − loss⌋`, where `gain = space·recip/2³²` and the loss is the expected
+/// flooring of the two partial pixels at the window's ends.
+fn pass_constants(src: usize, dst: usize) -> (f32, f32) {
+    let space = (65536 * src / dst) as f64;
+    let recip = (4_294_967_296.0 / space).floor();
+    let gain = space * recip / 4_294_967_296.0;
+    let loss = recip / 65536.0;
+    (gain as f32, loss as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_colour_loses_two_levels() {
+        let mut r = Raster::new(96, 96, 2);
+        r.clear([102, 204, 255]);
+        let mut out = vec![0; 96 * 96 * 3];
+        r.downsample(&mut out);
+        assert_eq!(&out[..3], &[100, 202, 253]);
+    }
+
+    #[test]
+    fn half_covered_pixels_average() {
+        // A polygon covering the left half of the window: pixel column 47 straddles x = 500.
+        let mut r = Raster::new(96, 96, 4);
+        r.clear([0, 0, 0]);
+        let white = r.colour([255, 255, 255]);
+        r.fill_polygon(&[0, 499, 499, 0], &[0, 0, 799, 799], FillRule::Draw, false, 800, white);
+        let mut out = vec![0; 96 * 96 * 3];
+        r.downsample(&mut out);
+        assert_eq!(out[0], 253);
+        assert_eq!(out[95 * 3], 0);
+        assert!(out[47 * 3] > 0 && out[47 * 3] < 253, "{}", out[47 * 3]);
+    }
+}
