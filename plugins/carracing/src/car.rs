@@ -157,7 +157,6 @@ impl Car {
     /// `m_h|c − c0|² + I_h(θ − β)² + Σ m_w|anchor_i(c, θ) − wheel_i|²`; the wheels keep angle
     /// `angle`, so the joints start at `angle − θ`.
     pub fn new(angle: f64, x: f64, y: f64) -> Car {
-        let m = mass();
         let i_hull_c = HULL_INERTIA_ORIGIN - HULL_MASS * (HULL_COM[0].powi(2) + HULL_COM[1].powi(2));
         let lc_w = rotate(angle, HULL_COM);
         let c0 = [x + lc_w[0], y + lc_w[1]];
@@ -204,7 +203,6 @@ impl Car {
             ang_vel: 0.0,
             wheels: [Wheel::default(); 4],
         };
-        let _ = m;
         for w in car.wheels.iter_mut() {
             w.joint_angle = angle - th;
         }
@@ -242,6 +240,12 @@ impl Car {
     /// The car's centre of mass in world coordinates.
     pub fn com(&self) -> Vec2 {
         let c = rotate(self.angle, mass().com);
+        [self.pos[0] + c[0], self.pos[1] + c[1]]
+    }
+
+    /// The hull's own centre of mass in world coordinates (Gymnasium's `hull.worldCenter`).
+    pub fn hull_com(&self) -> Vec2 {
+        let c = rotate(self.angle, HULL_COM);
         [self.pos[0] + c[0], self.pos[1] + c[1]]
     }
 
