@@ -1,0 +1,127 @@
+//! The renderer against Gymnasium's frames: the exported seed-0 scenes (drawn from Gymnasium's
+//! exact state, so only the rasteriser is measured) and full env runs (dynamics + rendering).
+
+mod common;
+
+use rlrt_carracing::raster::Raster;
+use rlrt_carracing::render::{draw, Indicators, Scene, Scratch, WorldPoly};
+use rlrt_carracing::{CarRacing, CarRacingConfig};
+use rlrt_core::Env;
+use serde_json::Value;
+
+fn pt(v: &Value) -> [f64; 2] {
+    [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
+}
+
+fn rgb(v: &Value) -> [u8; 3] {
+    [v[0].as_u64().unwrap() as u8, v[1].as_u64().unwrap() as u8, v[2].as_u64().unwrap() as u8]
+}
+
+/// Draws exported frame `k` of the seed-0 scene.
+fn draw_scene_frame(scene: &Value, k: usize, ss: usize) -> Vec<u8> {
+    let f = &scene["frames"][k];
+    let road: Vec<([[f64; 2]; 4], [u8; 3])> = scene["road_poly"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(f["road_colors"].as_array().unwrap())
+        .map(|(p, c)| {
+            let p = p.as_array().unwrap();
+            ([pt(&p[0]), pt(&p[1]), pt(&p[2]), pt(&p[3])], rgb(c))
+        })
+        .collect();
+    let car: Vec<WorldPoly> = f["car"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| WorldPoly { pts: p["pts"].as_array().unwrap().iter().map(pt).collect(), colour: rgb(&p["color"]) })
+        .collect();
+    let omega = f["omega"].as_array().unwrap();
+    let s = Scene {
+        hull_pos: pt(&f["hull_pos"]),
+        hull_angle: f["hull_angle"].as_f64().unwrap(),
+        t: f["t"].as_f64().unwrap(),
+        bg: rgb(&scene["bg"]),
+        grass: rgb(&scene["grass"]),
+        road: &road,
+        car: &car,
+        indicators: Indicators {
+            speed: f["speed"].as_f64().unwrap(),
+            omega: std::array::from_fn(|i| omega[i].as_f64().unwrap()),
+            joint0: f["joint0"].as_f64().unwrap(),
+            ang_vel: f["angvel"].as_f64().unwrap(),
+        },
+        score: f["reward"].as_f64().unwrap(),
+    };
+    let mut r = Raster::new(96, 96, ss);
+    draw(&mut r, &s, &mut Scratch::default());
+    let mut out = vec![0; 96 * 96 * 3];
+    r.downsample(&mut out);
+    out
+}
+
+#[test]
+fn exported_scenes_match_gymnasium_frames() {
+    let scene = common::json("scene_seed0.json");
+    let n = scene["frames"].as_array().unwrap().len();
+    for k in 0..n {
+        let want = common::frame(&format!("scene_seed0_frame{k}.rgb"));
+        let got = draw_scene_frame(&scene, k, 4);
+        if let Ok(dir) = std::env::var("CARRACING_DUMP") {
+            std::fs::write(format!("{dir}/scene{k}.rgb"), &got).unwrap();
+        }
+        let (all, close_all) = common::frame_diff(&got, &want, 0..96, &|_, _| false);
+        let (world, close_world) = common::frame_diff(&got, &want, 0..84, &|_, _| false);
+        let (no_text, _) = common::frame_diff(&got, &want, 0..96, &common::score_text);
+        println!("frame {k}: mean |Δ| all {all:.3} (≤3: {close_all:.4}), world rows {world:.3} (≤3: {close_world:.4}), without score {no_text:.3}");
+        assert!(no_text <= 2.0, "frame {k}: mean abs difference {no_text}");
+    }
+}
+
+#[test]
+fn env_frames_match_gymnasium() {
+    // ref_metrics.py: seed 0, steps 1-25 full gas, 26-40 steer left 0.6 gas 0.2, 41-50 brake 0.5.
+    let mut env = CarRacing::new(CarRacingConfig::default()).unwrap();
+    let (obs, _) = env.reset(Some(0)).unwrap();
+    let want = common::frame("obs_reset_seed0.rgb");
+    let (d, c) = common::frame_diff(obs.as_u8().unwrap(), &want, 0..96, &common::score_text);
+    println!("reset frame: mean |Δ| {d:.3}, ≤3: {c:.4}");
+    assert!(d <= 2.0, "reset frame mean abs difference {d}");
+    let mut last = obs;
+    for i in 0..50 {
+        let a = if i < 25 {
+            [0.0, 1.0, 0.0]
+        } else if i < 40 {
+            [-0.6, 0.2, 0.0]
+        } else {
+            [0.0, 0.0, 0.5]
+        };
+        last = env.step(&rlrt_core::Action::Continuous(a.to_vec())).unwrap().obs;
+    }
+    let m = common::metrics();
+    let r = &m["reference_images"];
+    let h = r["hull_xy_angle"].as_array().unwrap();
+    println!(
+        "step 50: hull {:?} angle {} speed {} tiles {} (Gymnasium {h:?} speed {} tiles {})",
+        env.car().pos,
+        env.car().angle,
+        env.car().speed(),
+        env.tiles_visited(),
+        r["speed"],
+        r["tiles_visited"]
+    );
+    // The 15 steps of hard steering at 25-33 m/s are where the rigid-car model departs from
+    // Box2D's jointed wheels (speed 0.9 % low at step 40; reduced_model.py shows the same
+    // 0.019 rad and 8 cm): pose tolerances 0.1 m and 0.025 rad.
+    let dx = ((env.car().pos[0] - h[0].as_f64().unwrap()).powi(2) + (env.car().pos[1] - h[1].as_f64().unwrap()).powi(2)).sqrt();
+    assert!(dx < 0.1, "hull position off by {dx} m");
+    assert!((env.car().angle - h[2].as_f64().unwrap()).abs() < 0.025);
+    assert_eq!(env.tiles_visited() as u64, r["tiles_visited"].as_u64().unwrap());
+    let want = common::frame("obs_step50_seed0.rgb");
+    if let Ok(dir) = std::env::var("CARRACING_DUMP") {
+        std::fs::write(format!("{dir}/step50.rgb"), last.as_u8().unwrap()).unwrap();
+    }
+    let (d, c) = common::frame_diff(last.as_u8().unwrap(), &want, 0..96, &common::score_text);
+    println!("step-50 frame: mean |Δ| {d:.3}, ≤3: {c:.4}");
+    assert!(d <= 2.0, "step-50 frame mean abs difference {d}");
+}
