@@ -1,0 +1,422 @@
+//! Batched 2-D convolution and transposed convolution (im2col/col2im + gemm), forward and backward.
+//!
+//! The batch is split into one contiguous range of images per worker thread; each thread walks its
+//! range in chunks of images whose patch matrices, side by side, have about [`CHUNK_COLUMNS`]
+//! columns (enough for a efficient product, small enough to stay in L2). Weight and bias gradients
+//! are summed per thread and then added in thread order.
+
+use super::activation::Activation;
+use super::gemm::{matmul, Layout};
+use super::im2col::{col2im, im2col, ConvGeometry};
+use crate::float::Float;
+use crate::threads;
+
+/// Target width (columns) of the patch matrix one thread works on at a time.
+pub const CHUNK_COLUMNS: usize = 1024;
+
+fn chunk_images(positions: usize) -> usize {
+    (CHUNK_COLUMNS / positions.max(1)).max(1)
+}
+
+/// Gathers plane `row` of each image in `images` (each `rows × len`) side by side:
+/// `dst[row][j·len + i] = images[j][row·len + i]`.
+fn gather_planes<E: Float>(
+    src: &[E],
+    first: usize,
+    count: usize,
+    rows: usize,
+    len: usize,
+    dst: &mut [E],
+) {
+    let ld = count * len;
+    for j in 0..count {
+        let img = &src[(first + j) * rows * len..(first + j + 1) * rows * len];
+        for r in 0..rows {
+            dst[r * ld + j * len..r * ld + (j + 1) * len]
+                .copy_from_slice(&img[r * len..(r + 1) * len]);
+        }
+    }
+}
+
+/// The inverse of [`gather_planes`]: `dst[j][row·len + i] = src[row][j·len + i]`.
+fn scatter_planes<E: Float>(src: &[E], count: usize, rows: usize, len: usize, dst: &mut [E]) {
+    let ld = count * len;
+    for j in 0..count {
+        let img = &mut dst[j * rows * len..(j + 1) * rows * len];
+        for r in 0..rows {
+            img[r * len..(r + 1) * len]
+                .copy_from_slice(&src[r * ld + j * len..r * ld + (j + 1) * len]);
+        }
+    }
+}
+
+/// Adds each row sum of the `rows × cols` matrix `m` to `acc[row]`.
+fn add_row_sums<E: Float>(m: &[E], rows: usize, cols: usize, acc: &mut [E]) {
+    for (r, a) in acc.iter_mut().enumerate().take(rows) {
+        let mut s = E::ZERO;
+        for v in &m[r * cols..(r + 1) * cols] {
+            s += *v;
+        }
+        *a += s;
+    }
+}
+
+fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
+    acc.iter_mut().zip(part).for_each(|(a, p)| *a += *p);
+}
+
+/// `y = act(conv2d(x, w) + b)` for a batch of `n` images.
+///
+/// `x`: `n × C × H × W`; `w`: `O × C × k × k`; `b`: `O`; `y`: `n × O × out_h × out_w`.
+pub fn conv2d_forward<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    w: &[E],
+    b: &[E],
+    act: Activation,
+    y: &mut [E],
+) {
+    let (kp, pos, o) = (g.patch_len(), g.positions(), b.len());
+    let n = x.len() / g.input_len();
+    assert_eq!(x.len(), n * g.input_len());
+    assert_eq!(w.len(), o * kp);
+    assert_eq!(y.len(), n * o * pos);
+    let ranges = threads::ranges(n, threads::num_threads());
+    let parts = threads::split_mut(y, &ranges, o * pos);
+    threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
+        let nb = chunk_images(pos);
+        let mut cols = vec![E::ZERO; kp * nb * pos];
+        let mut tmp = if nb > 1 {
+            vec![E::ZERO; o * nb * pos]
+        } else {
+            Vec::new()
+        };
+        let mut i = range.start;
+        while i < range.end {
+            let count = nb.min(range.end - i);
+            let m = count * pos;
+            for j in 0..count {
+                let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
+                im2col(g, img, &mut cols, m, j * pos);
+            }
+            let out = &mut y[(i - range.start) * o * pos..(i - range.start + count) * o * pos];
+            if count == 1 {
+                matmul(
+                    (o, pos, kp),
+                    out,
+                    Layout::row_major(pos),
+                    false,
+                    w,
+                    Layout::row_major(kp),
+                    &cols,
+                    Layout::row_major(pos),
+                );
+            } else {
+                matmul(
+                    (o, m, kp),
+                    &mut tmp,
+                    Layout::row_major(m),
+                    false,
+                    w,
+                    Layout::row_major(kp),
+                    &cols,
+                    Layout::row_major(m),
+                );
+                scatter_planes(&tmp, count, o, pos, out);
+            }
+            for (plane, &bias) in out.chunks_mut(pos).zip(b.iter().cycle()) {
+                plane.iter_mut().for_each(|v| *v += bias);
+            }
+            act.apply(out);
+            i += count;
+        }
+    });
+}
+
+/// Gradients of [`conv2d_forward`] (before its activation): given `dy` (`n × O × out_h × out_w`),
+/// adds `∂/∂w` into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` into `dx` when it is given.
+pub fn conv2d_backward<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    w: &[E],
+    dy: &[E],
+    dx: Option<&mut [E]>,
+    dw: &mut [E],
+    db: &mut [E],
+) {
+    let (kp, pos, o) = (g.patch_len(), g.positions(), db.len());
+    let n = x.len() / g.input_len();
+    assert_eq!(dy.len(), n * o * pos);
+    assert_eq!(dw.len(), o * kp);
+    let ranges = threads::ranges(n, threads::num_threads());
+    let dx_parts: Vec<Option<&mut [E]>> = match dx {
+        Some(dx) => {
+            assert_eq!(dx.len(), x.len());
+            threads::split_mut(dx, &ranges, g.input_len())
+                .into_iter()
+                .map(Some)
+                .collect()
+        }
+        None => ranges.iter().map(|_| None).collect(),
+    };
+    let partials = threads::map(
+        ranges.into_iter().zip(dx_parts).collect(),
+        |(range, mut dx)| {
+            let nb = chunk_images(pos);
+            let mut pdw = vec![E::ZERO; o * kp];
+            let mut pdb = vec![E::ZERO; o];
+            let mut cols = vec![E::ZERO; kp * nb * pos];
+            let mut dyc = if nb > 1 {
+                vec![E::ZERO; o * nb * pos]
+            } else {
+                Vec::new()
+            };
+            let mut dcols = if dx.is_some() {
+                vec![E::ZERO; kp * nb * pos]
+            } else {
+                Vec::new()
+            };
+            let mut i = range.start;
+            while i < range.end {
+                let count = nb.min(range.end - i);
+                let m = count * pos;
+                for j in 0..count {
+                    let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
+                    im2col(g, img, &mut cols, m, j * pos);
+                }
+                let dy_chunk = &dy[i * o * pos..(i + count) * o * pos];
+                let dyc: &[E] = if count == 1 {
+                    dy_chunk
+                } else {
+                    gather_planes(dy, i, count, o, pos, &mut dyc);
+                    &dyc[..o * m]
+                };
+                // dwᵀ (kp × o) += cols (kp × m) · dycᵀ (m × o)
+                matmul(
+                    (kp, o, m),
+                    &mut pdw,
+                    Layout::col_major(kp),
+                    true,
+                    &cols,
+                    Layout::row_major(m),
+                    dyc,
+                    Layout::col_major(m),
+                );
+                add_row_sums(dyc, o, m, &mut pdb);
+                if let Some(dx) = dx.as_deref_mut() {
+                    // dcols (kp × m) = wᵀ (kp × o) · dyc (o × m)
+                    matmul(
+                        (kp, m, o),
+                        &mut dcols,
+                        Layout::row_major(m),
+                        false,
+                        w,
+                        Layout::col_major(kp),
+                        dyc,
+                        Layout::row_major(m),
+                    );
+                    for j in 0..count {
+                        let k0 = (i - range.start + j) * g.input_len();
+                        let img = &mut dx[k0..k0 + g.input_len()];
+                        img.fill(E::ZERO);
+                        col2im(g, &dcols, m, j * pos, img);
+                    }
+                }
+                i += count;
+            }
+            (pdw, pdb)
+        },
+    );
+    for (pdw, pdb) in partials {
+        add_into(dw, &pdw);
+        add_into(db, &pdb);
+    }
+}
+
+/// `y = act(conv_transpose2d(x, w) + b)` for a batch of images.
+///
+/// `g` is the geometry of the *adjoint* convolution, the one from the output back to the input:
+/// `g.channels × g.height × g.width` is the output image (`O × H' × W'`), `g.out_h × g.out_w` the
+/// input's spatial size. `x`: `n × I × g.out_h × g.out_w`; `w`: `I × O × k × k`; `b`: `O`.
+pub fn conv_transpose2d_forward<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    w: &[E],
+    b: &[E],
+    act: Activation,
+    y: &mut [E],
+) {
+    let (kp, pos, o) = (g.patch_len(), g.positions(), g.channels);
+    assert_eq!(b.len(), o);
+    let ci = w.len() / kp;
+    assert_eq!(w.len(), ci * kp);
+    let n = x.len() / (ci * pos);
+    assert_eq!(x.len(), n * ci * pos);
+    assert_eq!(y.len(), n * g.input_len());
+    let ranges = threads::ranges(n, threads::num_threads());
+    let parts = threads::split_mut(y, &ranges, g.input_len());
+    threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
+        let nb = chunk_images(pos);
+        let mut cols = vec![E::ZERO; kp * nb * pos];
+        let mut xc = if nb > 1 {
+            vec![E::ZERO; ci * nb * pos]
+        } else {
+            Vec::new()
+        };
+        let mut i = range.start;
+        while i < range.end {
+            let count = nb.min(range.end - i);
+            let m = count * pos;
+            let x_chunk = &x[i * ci * pos..(i + count) * ci * pos];
+            let xc: &[E] = if count == 1 {
+                x_chunk
+            } else {
+                gather_planes(x, i, count, ci, pos, &mut xc);
+                &xc[..ci * m]
+            };
+            // cols (kp × m) = wᵀ (kp × ci) · xc (ci × m)
+            matmul(
+                (kp, m, ci),
+                &mut cols,
+                Layout::row_major(m),
+                false,
+                w,
+                Layout::col_major(kp),
+                xc,
+                Layout::row_major(m),
+            );
+            for j in 0..count {
+                let k0 = (i - range.start + j) * g.input_len();
+                let img = &mut y[k0..k0 + g.input_len()];
+                img.fill(E::ZERO);
+                col2im(g, &cols, m, j * pos, img);
+                let plane = g.height * g.width;
+                for (c, bias) in b.iter().enumerate() {
+                    img[c * plane..(c + 1) * plane]
+                        .iter_mut()
+                        .for_each(|v| *v += *bias);
+                }
+                act.apply(img);
+            }
+            i += count;
+        }
+    });
+}
+
+/// Gradients of [`conv_transpose2d_forward`] (before its activation): given `dy`, adds `∂/∂w`
+/// into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` into `dx` when it is given.
+pub fn conv_transpose2d_backward<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    w: &[E],
+    dy: &[E],
+    dx: Option<&mut [E]>,
+    dw: &mut [E],
+    db: &mut [E],
+) {
+    let (kp, pos, o) = (g.patch_len(), g.positions(), g.channels);
+    let ci = w.len() / kp;
+    let n = x.len() / (ci * pos);
+    assert_eq!(dy.len(), n * g.input_len());
+    assert_eq!(dw.len(), w.len());
+    let ranges = threads::ranges(n, threads::num_threads());
+    let dx_parts: Vec<Option<&mut [E]>> = match dx {
+        Some(dx) => {
+            assert_eq!(dx.len(), x.len());
+            threads::split_mut(dx, &ranges, ci * pos)
+                .into_iter()
+                .map(Some)
+                .collect()
+        }
+        None => ranges.iter().map(|_| None).collect(),
+    };
+    let partials = threads::map(
+        ranges.into_iter().zip(dx_parts).collect(),
+        |(range, mut dx)| {
+            let nb = chunk_images(pos);
+            let mut pdw = vec![E::ZERO; w.len()];
+            let mut pdb = vec![E::ZERO; o];
+            let mut dcols = vec![E::ZERO; kp * nb * pos];
+            let mut xc = if nb > 1 {
+                vec![E::ZERO; ci * nb * pos]
+            } else {
+                Vec::new()
+            };
+            let mut dxc = if nb > 1 && dx.is_some() {
+                vec![E::ZERO; ci * nb * pos]
+            } else {
+                Vec::new()
+            };
+            let plane = g.height * g.width;
+            let mut i = range.start;
+            while i < range.end {
+                let count = nb.min(range.end - i);
+                let m = count * pos;
+                for j in 0..count {
+                    let img = &dy[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
+                    im2col(g, img, &mut dcols, m, j * pos);
+                    for c in 0..o {
+                        let mut s = E::ZERO;
+                        for v in &img[c * plane..(c + 1) * plane] {
+                            s += *v;
+                        }
+                        pdb[c] += s;
+                    }
+                }
+                let x_chunk = &x[i * ci * pos..(i + count) * ci * pos];
+                let xc: &[E] = if count == 1 {
+                    x_chunk
+                } else {
+                    gather_planes(x, i, count, ci, pos, &mut xc);
+                    &xc[..ci * m]
+                };
+                // dwᵀ (kp × ci) += dcols (kp × m) · xcᵀ (m × ci)
+                matmul(
+                    (kp, ci, m),
+                    &mut pdw,
+                    Layout::col_major(kp),
+                    true,
+                    &dcols,
+                    Layout::row_major(m),
+                    xc,
+                    Layout::col_major(m),
+                );
+                if let Some(dx) = dx.as_deref_mut() {
+                    let out =
+                        &mut dx[(i - range.start) * ci * pos..(i - range.start + count) * ci * pos];
+                    // dxc (ci × m) = w (ci × kp) · dcols (kp × m)
+                    if count == 1 {
+                        matmul(
+                            (ci, m, kp),
+                            out,
+                            Layout::row_major(m),
+                            false,
+                            w,
+                            Layout::row_major(kp),
+                            &dcols,
+                            Layout::row_major(m),
+                        );
+                    } else {
+                        matmul(
+                            (ci, m, kp),
+                            &mut dxc,
+                            Layout::row_major(m),
+                            false,
+                            w,
+                            Layout::row_major(kp),
+                            &dcols,
+                            Layout::row_major(m),
+                        );
+                        scatter_planes(&dxc, count, ci, pos, out);
+                    }
+                }
+                i += count;
+            }
+            (pdw, pdb)
+        },
+    );
+    for (pdw, pdb) in partials {
+        add_into(dw, &pdw);
+        add_into(db, &pdb);
+    }
+}

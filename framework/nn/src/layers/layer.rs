@@ -1,0 +1,253 @@
+//! The core every layer shares: what it computes, its fused activation, `weight` and `bias`.
+
+use std::sync::{Arc, Mutex};
+
+use rand::Rng;
+
+use crate::float::Float;
+use crate::kernels::activation::Activation;
+use crate::kernels::conv::{
+    conv2d_backward, conv2d_forward, conv_transpose2d_backward, conv_transpose2d_forward,
+};
+use crate::kernels::im2col::ConvGeometry;
+use crate::kernels::linear::{linear_backward, linear_forward};
+use crate::param::Param;
+
+/// What a layer computes, with its fixed sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operation {
+    /// 2-D convolution of a `geometry.channels × height × width` image into `out_channels` planes;
+    /// weight `out_channels × channels × k × k` (PyTorch `Conv2d`).
+    Conv2d {
+        /// The convolution's input geometry.
+        geometry: ConvGeometry,
+        /// Output channels.
+        out_channels: usize,
+    },
+    /// 2-D transposed convolution of `in_channels × out_h × out_w` into the image described by
+    /// `geometry` (the adjoint convolution's input); weight `in_channels × channels × k × k`
+    /// (PyTorch `ConvTranspose2d`).
+    ConvTranspose2d {
+        /// The geometry of the adjoint convolution (output image → input positions).
+        geometry: ConvGeometry,
+        /// Input channels.
+        in_channels: usize,
+    },
+    /// `x · wᵀ + b`; weight `out_features × in_features` (PyTorch `Linear`).
+    Linear {
+        /// Input features.
+        in_features: usize,
+        /// Output features.
+        out_features: usize,
+    },
+}
+
+impl Operation {
+    /// Elements of one input sample.
+    pub fn in_len(&self) -> usize {
+        match *self {
+            Operation::Conv2d { geometry, .. } => geometry.input_len(),
+            Operation::ConvTranspose2d {
+                geometry,
+                in_channels,
+            } => in_channels * geometry.positions(),
+            Operation::Linear { in_features, .. } => in_features,
+        }
+    }
+
+    /// Elements of one output sample.
+    pub fn out_len(&self) -> usize {
+        match *self {
+            Operation::Conv2d {
+                geometry,
+                out_channels,
+            } => out_channels * geometry.positions(),
+            Operation::ConvTranspose2d { geometry, .. } => geometry.input_len(),
+            Operation::Linear { out_features, .. } => out_features,
+        }
+    }
+
+    /// The PyTorch shapes of `weight` and `bias`.
+    pub fn param_shapes(&self) -> (Vec<usize>, Vec<usize>) {
+        match *self {
+            Operation::Conv2d {
+                geometry: g,
+                out_channels,
+            } => (
+                vec![out_channels, g.channels, g.kernel, g.kernel],
+                vec![out_channels],
+            ),
+            Operation::ConvTranspose2d {
+                geometry: g,
+                in_channels,
+            } => (
+                vec![in_channels, g.channels, g.kernel, g.kernel],
+                vec![g.channels],
+            ),
+            Operation::Linear {
+                in_features,
+                out_features,
+            } => (vec![out_features, in_features], vec![out_features]),
+        }
+    }
+
+    /// PyTorch's `fan_in` for the default initialisation (dimension 1 of the weight times the
+    /// kernel area, also for transposed convolutions).
+    fn fan_in(&self) -> usize {
+        let (w, _) = self.param_shapes();
+        w[1..].iter().product()
+    }
+
+    /// `y = act(op(x))` for `n` samples with the given weight and bias.
+    pub(crate) fn forward<E: Float>(
+        &self,
+        act: Activation,
+        w: &[E],
+        b: &[E],
+        x: &[E],
+        y: &mut [E],
+    ) {
+        match *self {
+            Operation::Conv2d { geometry, .. } => conv2d_forward(&geometry, x, w, b, act, y),
+            Operation::ConvTranspose2d { geometry, .. } => {
+                conv_transpose2d_forward(&geometry, x, w, b, act, y)
+            }
+            Operation::Linear { .. } => linear_forward(x, w, b, act, y),
+        }
+    }
+
+    /// Gradients of `op` (before the activation), see the kernels.
+    pub(crate) fn backward<E: Float>(
+        &self,
+        w: &[E],
+        x: &[E],
+        dy: &[E],
+        dx: Option<&mut [E]>,
+        dw: &mut [E],
+        db: &mut [E],
+    ) {
+        match *self {
+            Operation::Conv2d { geometry, .. } => conv2d_backward(&geometry, x, w, dy, dx, dw, db),
+            Operation::ConvTranspose2d { geometry, .. } => {
+                conv_transpose2d_backward(&geometry, x, w, dy, dx, dw, db)
+            }
+            Operation::Linear { .. } => linear_backward(x, w, dy, dx, dw, db),
+        }
+    }
+}
+
+/// A layer: an [`Operation`], a fused [`Activation`], and the parameters `weight` and `bias`.
+#[derive(Debug, Clone)]
+pub struct Layer<E> {
+    op: Operation,
+    act: Activation,
+    weight: Param<E>,
+    bias: Param<E>,
+}
+
+impl<E: Float> Layer<E> {
+    /// A layer named `name` (parameters `name.weight`, `name.bias`), initialised like PyTorch:
+    /// weight and bias uniform in `±1/√fan_in`.
+    pub fn new(name: &str, op: Operation, act: Activation, rng: &mut impl Rng) -> Layer<E> {
+        let (ws, bs) = op.param_shapes();
+        let bound = 1.0 / (op.fan_in() as f64).sqrt();
+        let weight = Param::uniform(format!("{name}.weight"), &ws, bound, rng);
+        let bias = Param::uniform(format!("{name}.bias"), &bs, bound, rng);
+        Layer {
+            op,
+            act,
+            weight,
+            bias,
+        }
+    }
+
+    /// The operation.
+    pub fn operation(&self) -> &Operation {
+        &self.op
+    }
+
+    /// The fused activation.
+    pub fn activation(&self) -> Activation {
+        self.act
+    }
+
+    /// `weight` (PyTorch layout).
+    pub fn weight(&self) -> &Param<E> {
+        &self.weight
+    }
+
+    /// `bias`.
+    pub fn bias(&self) -> &Param<E> {
+        &self.bias
+    }
+
+    /// `weight` and `bias`, in that order.
+    pub fn params(&self) -> [&Param<E>; 2] {
+        [&self.weight, &self.bias]
+    }
+
+    /// Mutable `weight` and `bias`.
+    pub fn params_mut(&mut self) -> [&mut Param<E>; 2] {
+        [&mut self.weight, &mut self.bias]
+    }
+
+    /// Prepends `prefix.` to the parameter names.
+    pub(crate) fn prefix_names(&mut self, prefix: &str) {
+        self.weight.prefix_name(prefix);
+        self.bias.prefix_name(prefix);
+    }
+
+    /// `act(op(x))` for `n = x.len() / in_len` samples, on plain buffers (no autograd).
+    pub fn forward_buf(&self, x: &[E]) -> Vec<E> {
+        let n = x.len() / self.op.in_len();
+        assert_eq!(
+            x.len(),
+            n * self.op.in_len(),
+            "input length is not a multiple of the sample size"
+        );
+        let mut y = vec![E::ZERO; n * self.op.out_len()];
+        self.op
+            .forward(self.act, self.weight.value(), self.bias.value(), x, &mut y);
+        y
+    }
+
+    /// A handle for a backward pass: shares the weight and the gradient buffers.
+    pub(crate) fn backward_handle(&self) -> BackwardHandle<E> {
+        BackwardHandle {
+            op: self.op,
+            act: self.act,
+            weight: self.weight.shared_value(),
+            dw: self.weight.shared_grad(),
+            db: self.bias.shared_grad(),
+        }
+    }
+}
+
+/// What a backward closure keeps of a layer: the weight and the gradient buffers, shared.
+pub(crate) struct BackwardHandle<E> {
+    op: Operation,
+    act: Activation,
+    weight: Arc<Vec<E>>,
+    dw: Arc<Mutex<Vec<E>>>,
+    db: Arc<Mutex<Vec<E>>>,
+}
+
+impl<E: Float> BackwardHandle<E> {
+    /// Given the layer's input `x`, activated output `y` and output gradient `dy` (consumed),
+    /// accumulates the parameter gradients and returns the input gradient if `input_grad`.
+    pub(crate) fn backward(
+        &self,
+        x: &[E],
+        y: &[E],
+        mut dy: Vec<E>,
+        input_grad: bool,
+    ) -> Option<Vec<E>> {
+        self.act.backward(y, &mut dy);
+        let mut dx = input_grad.then(|| vec![E::ZERO; x.len()]);
+        let mut dw = self.dw.lock().unwrap_or_else(|e| e.into_inner());
+        let mut db = self.db.lock().unwrap_or_else(|e| e.into_inner());
+        self.op
+            .backward(&self.weight, x, &dy, dx.as_deref_mut(), &mut dw, &mut db);
+        dx
+    }
+}

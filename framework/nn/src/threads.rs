@@ -1,0 +1,80 @@
+//! The worker threads the kernels split their work over.
+//!
+//! Every kernel divides its work into a fixed number of parts (the thread count), each writing a
+//! disjoint part of the output; partial sums (weight gradients) are added in part order. So results
+//! depend on the thread count only, never on thread timing.
+
+use std::ops::Range;
+use std::sync::{Arc, RwLock};
+
+use rayon::prelude::*;
+
+/// Threads used when [`set_num_threads`] was never called: the project's machine has 2 cores.
+pub const DEFAULT_THREADS: usize = 2;
+
+static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
+
+/// Sets the number of worker threads every kernel uses from now on (at least 1).
+pub fn set_num_threads(n: usize) -> anyhow::Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n.max(1))
+        .thread_name(|i| format!("rlrt-nn-{i}"))
+        .build()?;
+    *POOL.write().unwrap_or_else(|e| e.into_inner()) = Some(Arc::new(pool));
+    Ok(())
+}
+
+/// The number of worker threads the kernels use.
+pub fn num_threads() -> usize {
+    pool().current_num_threads()
+}
+
+fn pool() -> Arc<rayon::ThreadPool> {
+    if let Some(p) = POOL.read().unwrap_or_else(|e| e.into_inner()).as_ref() {
+        return p.clone();
+    }
+    let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
+    guard
+        .get_or_insert_with(|| {
+            Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(DEFAULT_THREADS)
+                    .thread_name(|i| format!("rlrt-nn-{i}"))
+                    .build()
+                    .expect("cannot start the rlrt-nn worker threads"),
+            )
+        })
+        .clone()
+}
+
+/// Splits `0..n` into at most `parts` contiguous, balanced, non-empty ranges.
+pub(crate) fn ranges(n: usize, parts: usize) -> Vec<Range<usize>> {
+    let parts = parts.clamp(1, n.max(1));
+    (0..parts)
+        .map(|p| (n * p / parts)..(n * (p + 1) / parts))
+        .filter(|r| !r.is_empty() || n == 0)
+        .collect()
+}
+
+/// Runs `f` on every item, in parallel on the worker threads, and returns the results in order.
+pub(crate) fn map<I: Send, R: Send>(items: Vec<I>, f: impl Fn(I) -> R + Sync + Send) -> Vec<R> {
+    if items.len() <= 1 {
+        return items.into_iter().map(f).collect();
+    }
+    pool().install(|| items.into_par_iter().map(f).collect())
+}
+
+/// Splits `data` into consecutive slices of `unit * range.len()` elements, one per range.
+pub(crate) fn split_mut<'a, E>(
+    mut data: &'a mut [E],
+    ranges: &[Range<usize>],
+    unit: usize,
+) -> Vec<&'a mut [E]> {
+    let mut out = Vec::with_capacity(ranges.len());
+    for r in ranges {
+        let (head, tail) = data.split_at_mut(r.len() * unit);
+        out.push(head);
+        data = tail;
+    }
+    out
+}
