@@ -201,44 +201,62 @@ impl Raster {
         let ss = self.ss;
         let (kx, dx) = pass_constants(WINDOW_W as usize, self.out_w);
         let (ky, dy) = pass_constants(WINDOW_H as usize, self.out_h);
-        let inv = 1.0 / ss as f32;
-        for v in 0..self.out_h {
-            for u in 0..self.out_w {
-                let base = v * ss * self.sw + u * ss;
-                let first = self.buf[base];
-                let mut uniform = true;
-                'check: for r in 0..ss {
-                    let row = &self.buf[base + r * self.sw..base + r * self.sw + ss];
-                    for &s in row {
-                        if s != first {
-                            uniform = false;
-                            break 'check;
-                        }
-                    }
-                }
-                let o = &mut out[(v * self.out_w + u) * 3..(v * self.out_w + u) * 3 + 3];
-                if uniform {
-                    let c = self.palette[first as usize];
-                    for ch in 0..3 {
-                        o[ch] = c[ch].saturating_sub(2);
-                    }
-                    continue;
-                }
-                let mut acc = [0f32; 3];
-                for r in 0..ss {
-                    let mut sum = [0u32; 3];
-                    for &s in &self.buf[base + r * self.sw..base + r * self.sw + ss] {
-                        let c = self.palette[s as usize];
-                        sum[0] += c[0] as u32;
-                        sum[1] += c[1] as u32;
-                        sum[2] += c[2] as u32;
-                    }
-                    for ch in 0..3 {
-                        acc[ch] += (sum[ch] as f32 * inv * kx - dx).floor().max(0.0);
-                    }
+        // Fixed point (16 bits): a pass maps a sum of `ss` values to ⌊sum/ss·gain − loss⌋.
+        let fixed = |gain: f32, loss: f32| (((gain / ss as f32) * 65536.0).round() as i32, (loss * 65536.0).round() as i32);
+        let (gx, lx) = fixed(kx, dx);
+        let (gy, ly) = fixed(ky, dy);
+        // Palette colours already reduced by smoothscale's two-level loss on uniform areas.
+        let mut flat = [[0u8; 3]; 256];
+        for (f, c) in flat.iter_mut().zip(&self.palette) {
+            *f = [c[0].saturating_sub(2), c[1].saturating_sub(2), c[2].saturating_sub(2)];
+        }
+        let mixed = |band: &[u8], u: usize, o: &mut [u8]| {
+            let mut acc = [0i32; 3];
+            for r in 0..ss {
+                let mut sum = [0i32; 3];
+                for &s in &band[r * self.sw + u * ss..r * self.sw + u * ss + ss] {
+                    let c = self.palette[s as usize];
+                    sum[0] += c[0] as i32;
+                    sum[1] += c[1] as i32;
+                    sum[2] += c[2] as i32;
                 }
                 for ch in 0..3 {
-                    o[ch] = (acc[ch] * inv * ky - dy).floor().clamp(0.0, 255.0) as u8;
+                    acc[ch] += (sum[ch] * gx - lx).max(0) >> 16;
+                }
+            }
+            for ch in 0..3 {
+                o[ch] = ((acc[ch] * gy - ly).max(0) >> 16).min(255) as u8;
+            }
+        };
+        for (v, out_row) in out.chunks_exact_mut(self.out_w * 3).enumerate() {
+            let band = &self.buf[v * ss * self.sw..(v + 1) * ss * self.sw];
+            if ss == 4 {
+                // Fast path: a pixel is uniform when its four 4-byte sample rows are the same
+                // word and that word repeats one byte.
+                let rows: Vec<&[u8]> = band.chunks_exact(self.sw).collect();
+                let words = rows[0]
+                    .chunks_exact(4)
+                    .zip(rows[1].chunks_exact(4))
+                    .zip(rows[2].chunks_exact(4))
+                    .zip(rows[3].chunks_exact(4));
+                for (u, ((((a, b), c), d), o)) in words.zip(out_row.chunks_exact_mut(3)).enumerate() {
+                    let w = u32::from_ne_bytes([a[0], a[1], a[2], a[3]]);
+                    if w == a[0] as u32 * 0x0101_0101 && a == b && a == c && a == d {
+                        o.copy_from_slice(&flat[a[0] as usize]);
+                    } else {
+                        mixed(band, u, o);
+                    }
+                }
+                continue;
+            }
+            for (u, o) in out_row.chunks_exact_mut(3).enumerate() {
+                let first = band[u * ss];
+                let uniform =
+                    (0..ss).all(|r| band[r * self.sw + u * ss..r * self.sw + u * ss + ss].iter().all(|&s| s == first));
+                if uniform {
+                    o.copy_from_slice(&flat[first as usize]);
+                } else {
+                    mixed(band, u, o);
                 }
             }
         }
