@@ -1,1 +1,60 @@
-fn main() {}
+//! `rlrt`: run scenarios, check them, list plugins, step environments by hand, run benchmarks.
+
+mod bench;
+mod image_out;
+mod play;
+mod plugins;
+mod progress;
+mod run;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// rlrt — a plugin-based reinforcement-learning runtime.
+///
+/// Scenarios (RON files in `scenarios/`) compose plugins — environments, agents, abstractions,
+/// shapers — into stages. Plugins are shared libraries found on RLRT_PLUGIN_PATH, next to this
+/// executable, and in a scenario's `plugin_paths`. Set RUST_LOG (e.g. `RUST_LOG=debug`) for logs.
+#[derive(Parser)]
+#[command(name = "rlrt", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario (or resume an unfinished run) and write its run directory.
+    Run(run::RunArgs),
+    /// Validate a scenario: load its plugins and parse it, without running anything.
+    Check(run::CheckArgs),
+    /// List every plugin on the search path with its components, version and file.
+    Plugins(plugins::PluginsArgs),
+    /// Step an environment through a fixed action sequence and print a JSON summary.
+    Play(play::PlayArgs),
+    /// Run benchmarks: one JSON line per result, with a reference measured in the same run.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    progress::init_tracing();
+    let result = match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Check(a) => run::check(a),
+        Command::Plugins(a) => plugins::list(a),
+        Command::Play(a) => play::play(a),
+        Command::Bench(a) => bench::bench(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            progress::clear();
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

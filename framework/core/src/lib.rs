@@ -14,6 +14,7 @@ pub mod bench;
 pub mod component;
 pub mod config;
 pub mod context;
+pub mod dataset;
 pub mod diagnose;
 pub mod env;
 pub mod guard;

@@ -1,1 +1,14 @@
-//! placeholder
+//! # rlrt-host
+//!
+//! The host side of rlrt: finds, checks and loads plugin libraries ([`loader`]), parses scenarios
+//! in two passes ([`scenario`]), and runs their stages into a run directory ([`runner`]).
+
+pub mod builtin;
+pub mod error;
+pub mod loader;
+pub mod overrides;
+pub mod rundir;
+pub mod runner;
+pub mod scenario;
+pub mod seed;
+pub mod session;

@@ -1,0 +1,228 @@
+//! Finding, checking and loading plugin libraries.
+//!
+//! A plugin is a `cdylib` exporting a [`PluginDeclaration`] named `rlrt_plugin_<crate name>`.
+//! Every field of the declaration is compared with the host's own before the entry function is
+//! called; libraries are never unloaded (vtables and strings point into them).
+
+use rlrt_core::plugin::{self, PluginDeclaration, DECLARATION_VERSION, MAGIC};
+use rlrt_core::{Registrar, Registry};
+use std::path::{Path, PathBuf};
+
+/// Why a plugin could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum PluginError {
+    /// No file for the name on the search path.
+    #[error("plugin `{name}` not found: looked for {candidates} in {dirs}\n  fix: build it (`cargo build --release` builds every plugin of the workspace), point RLRT_PLUGIN_PATH at the directory holding it, or add that directory to the scenario's `plugin_paths`{hint}")]
+    NotFound {
+        /// The requested name.
+        name: String,
+        /// File names tried.
+        candidates: String,
+        /// Directories searched.
+        dirs: String,
+        /// A suggestion.
+        hint: String,
+    },
+    /// dlopen failed.
+    #[error("cannot load plugin {}: {reason}", file.display())]
+    Open {
+        /// The file.
+        file: PathBuf,
+        /// The loader's explanation.
+        reason: String,
+    },
+    /// The library has no declaration.
+    #[error("{} is not an rlrt plugin: it exports no `{symbol}`\n  fix: end the plugin's lib.rs with `rlrt_core::export_plugin!(register);`", file.display())]
+    NotAPlugin {
+        /// The file.
+        file: PathBuf,
+        /// The symbol looked for.
+        symbol: String,
+    },
+    /// The declaration does not match this host.
+    #[error("plugin {} does not match this rlrt: {what}\n  fix: {fix}", file.display())]
+    Mismatch {
+        /// The file.
+        file: PathBuf,
+        /// What differs.
+        what: String,
+        /// How to rebuild.
+        fix: String,
+    },
+    /// The entry function failed.
+    #[error("plugin {} failed to register its components: {message}", file.display())]
+    Register {
+        /// The file.
+        file: PathBuf,
+        /// Its error.
+        message: String,
+    },
+}
+
+/// A plugin that loaded and registered.
+#[derive(Debug, Clone)]
+pub struct LoadedPlugin {
+    /// The name it was requested by.
+    pub name: String,
+    /// Its package name.
+    pub package: String,
+    /// Its package version.
+    pub version: String,
+    /// The library file.
+    pub file: PathBuf,
+}
+
+/// The directories searched, in order: `extra` (the scenario's `plugin_paths`), each entry of
+/// `RLRT_PLUGIN_PATH`, the directory of the running executable, and its `deps/` subdirectory
+/// (where `cargo test` leaves plugin libraries).
+pub fn search_path(extra: &[PathBuf]) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = extra.to_vec();
+    if let Some(env) = std::env::var_os("RLRT_PLUGIN_PATH") {
+        dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
+    }
+    if let Some(exe_dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf)) {
+        dirs.push(exe_dir.join("deps"));
+        dirs.insert(dirs.len() - 1, exe_dir);
+    }
+    dirs
+}
+
+/// File names a plugin name may have: `librlrt_<name>.so` and `lib<name>.so` (`-` read as `_`).
+pub fn candidate_files(name: &str) -> Vec<String> {
+    let n = name.replace('-', "_");
+    let (pre, suf) = (std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);
+    let mut v = vec![format!("{pre}rlrt_{n}{suf}"), format!("{pre}{n}{suf}")];
+    v.dedup();
+    v
+}
+
+/// Finds the library for `name` (a plugin name, or a path to a library file).
+pub fn find(name: &str, dirs: &[PathBuf]) -> Result<PathBuf, PluginError> {
+    let as_path = Path::new(name);
+    if name.ends_with(std::env::consts::DLL_SUFFIX) || name.contains('/') {
+        if as_path.is_file() {
+            return Ok(as_path.to_path_buf());
+        }
+        for d in dirs {
+            if d.join(as_path).is_file() {
+                return Ok(d.join(as_path));
+            }
+        }
+    }
+    let candidates = candidate_files(name);
+    for d in dirs {
+        for c in &candidates {
+            let p = d.join(c);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    let available: Vec<String> = discover(dirs).iter().map(|(n, _)| n.clone()).collect();
+    let hint = match rlrt_core::diagnose::suggest(name, available.iter().map(String::as_str)) {
+        Some(best) => format!("\n  did you mean `{best}`?"),
+        None if !available.is_empty() => format!("\n  plugins found: {}", available.join(", ")),
+        None => String::new(),
+    };
+    Err(PluginError::NotFound {
+        name: name.to_string(),
+        candidates: candidates.join(" or "),
+        dirs: dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "),
+        hint,
+    })
+}
+
+/// Every plugin-looking library on `dirs`: (plugin name, file), first occurrence of a name wins.
+pub fn discover(dirs: &[PathBuf]) -> Vec<(String, PathBuf)> {
+    let (pre, suf) = (std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);
+    let mut found: Vec<(String, PathBuf)> = Vec::new();
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(d) else { continue };
+        let mut files: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
+        files.sort();
+        for f in files {
+            let Some(file_name) = f.file_name().and_then(|n| n.to_str()) else { continue };
+            let Some(stem) = file_name.strip_prefix(pre).and_then(|s| s.strip_suffix(suf)) else { continue };
+            let name = stem.strip_prefix("rlrt_").unwrap_or(stem).to_string();
+            if !found.iter().any(|(n, _)| *n == name) {
+                found.push((name, f));
+            }
+        }
+    }
+    found
+}
+
+/// The library crate name of a plugin file (`librlrt_cartpole.so` → `rlrt_cartpole`).
+fn crate_name(file: &Path) -> String {
+    let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let stem = name.strip_prefix(std::env::consts::DLL_PREFIX).unwrap_or(name);
+    let stem = stem.strip_suffix(std::env::consts::DLL_SUFFIX).unwrap_or(stem);
+    stem.to_string()
+}
+
+/// Loads `file`, checks its declaration, and lets it register into `registry` as `name`.
+pub fn load(name: &str, file: &Path, registry: &mut Registry) -> Result<LoadedPlugin, PluginError> {
+    let declaration = open_and_check(file)?;
+    // SAFETY: the declaration passed every check, so its layout and strings are this host's.
+    let (package, version) = unsafe { (declaration.name.as_str(), declaration.version.as_str()) };
+    let mut registrar = Registrar::new(registry, name, tracing::dispatcher::get_default(|d| d.clone()));
+    (declaration.register)(&mut registrar)
+        .map_err(|message| PluginError::Register { file: file.to_path_buf(), message })?;
+    tracing::debug!(plugin = name, file = %file.display(), "loaded plugin");
+    Ok(LoadedPlugin { name: name.to_string(), package: package.into(), version: version.into(), file: file.to_path_buf() })
+}
+
+/// Opens the library (never to be closed) and checks its declaration field by field.
+fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError> {
+    // SAFETY: loading runs the library's initialisers; rlrt plugins have none beyond Rust's own.
+    let lib = unsafe { libloading::Library::new(file) }.map_err(|e| PluginError::Open {
+        file: file.to_path_buf(),
+        reason: std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string()),
+    })?;
+    let lib: &'static libloading::Library = Box::leak(Box::new(lib));
+    let symbol = plugin::declaration_symbol(&crate_name(file));
+    // SAFETY: we only take the symbol's address; it is read as raw bytes until checked.
+    let ptr: *const u8 = match unsafe { lib.get::<*const u8>(symbol.as_bytes()) } {
+        Ok(sym) => *sym as *const u8,
+        Err(_) => return Err(PluginError::NotAPlugin { file: file.to_path_buf(), symbol }),
+    };
+    let mismatch = |what: String, fix: &str| PluginError::Mismatch { file: file.to_path_buf(), what, fix: fix.into() };
+    let rebuild = "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
+                   (in this workspace: `cargo build --release`; out of tree: `cargo build --release` in the plugin's \
+                   directory, with its rlrt-core path dependency pointing at this checkout)";
+    // SAFETY: the first 16 bytes of every declaration version are magic, version and size.
+    let (magic, version, size) = unsafe {
+        let magic = std::ptr::read_unaligned(ptr as *const [u8; 8]);
+        let version = std::ptr::read_unaligned(ptr.add(8) as *const u32);
+        let size = std::ptr::read_unaligned(ptr.add(12) as *const u32);
+        (magic, version, size)
+    };
+    if magic != MAGIC {
+        return Err(mismatch(format!("`{symbol}` does not start with the rlrt magic number"), rebuild));
+    }
+    if version != DECLARATION_VERSION || size as usize != std::mem::size_of::<PluginDeclaration>() {
+        return Err(mismatch(
+            format!(
+                "declaration layout version {version} ({size} bytes), this rlrt reads version {DECLARATION_VERSION} ({} bytes)",
+                std::mem::size_of::<PluginDeclaration>()
+            ),
+            rebuild,
+        ));
+    }
+    // SAFETY: magic, layout version and size match, so the struct layout is ours.
+    let decl: &'static PluginDeclaration = unsafe { &*(ptr as *const PluginDeclaration) };
+    // SAFETY: the library stays loaded for the life of the process.
+    let field = |s: &rlrt_core::plugin::StaticStr| unsafe { s.as_str() };
+    let checks = [
+        ("rustc", field(&decl.rustc), plugin::RUSTC_VERSION),
+        ("framework version", field(&decl.framework_version), plugin::FRAMEWORK_VERSION),
+        ("build profile", field(&decl.profile), plugin::BUILD_PROFILE),
+        ("framework ABI fingerprint", field(&decl.abi_fingerprint), plugin::ABI_FINGERPRINT),
+    ];
+    for (what, theirs, ours) in checks {
+        if theirs != ours {
+            return Err(mismatch(format!("{what} differs: plugin has `{theirs}`, rlrt has `{ours}`"), rebuild));
+        }
+    }
+    Ok(decl)
+}

@@ -1,0 +1,261 @@
+//! `--set path=value`: edits a scenario's RON text before parsing, so error positions still point
+//! into the file. A path is dot-separated: field names, list indices, or — in a list of named
+//! stages — a stage name: `seed=3`, `stages.train.budget=Episodes(5)`, `stages.0.agent.lr=1e-3`.
+//! A missing field of a struct is inserted.
+
+use anyhow::{bail, Context, Result};
+
+/// Applies every `path=value` in `sets` to `text`.
+pub fn apply(text: &str, sets: &[String]) -> Result<String> {
+    let mut text = text.to_string();
+    for set in sets {
+        let (path, value) = set.split_once('=').with_context(|| format!("`--set {set}`: expected PATH=VALUE"))?;
+        text = apply_one(&text, path.trim(), value.trim()).with_context(|| format!("`--set {set}`"))?;
+    }
+    Ok(text)
+}
+
+fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
+    let mut scanner = Scanner { s: text.as_bytes(), i: 0 };
+    scanner.skip_attributes();
+    let root = scanner.value().context("the scenario is not valid RON")?;
+    let segments: Vec<&str> = path.split('.').collect();
+    let mut node = &root;
+    for (depth, seg) in segments.iter().enumerate() {
+        let last = depth + 1 == segments.len();
+        match &node.kind {
+            Kind::Struct(fields) => match fields.iter().find(|(k, _)| k == seg) {
+                Some((_, v)) => node = v,
+                None if last => {
+                    // Insert `seg: value,` right after the opening parenthesis.
+                    let at = node.open + 1;
+                    return Ok(format!("{}{seg}: {value}, {}", &text[..at], &text[at..]));
+                }
+                None => bail!("no field `{seg}` at `{}`", segments[..depth].join(".")),
+            },
+            Kind::List(items) => {
+                let found = match seg.parse::<usize>() {
+                    Ok(i) => items.get(i),
+                    Err(_) => items.iter().find(|it| it.field("name").is_some_and(|n| n.text(text) == format!("\"{seg}\""))),
+                };
+                node = found.with_context(|| format!("no element `{seg}` in `{}`", segments[..depth].join(".")))?;
+            }
+            Kind::Atom => bail!("`{}` is a plain value, it has no `{seg}`", segments[..depth].join(".")),
+        }
+    }
+    Ok(format!("{}{value}{}", &text[..node.start], &text[node.end..]))
+}
+
+/// A RON value's extent in the text.
+struct Node {
+    start: usize,
+    end: usize,
+    /// Byte offset of its opening parenthesis, for structs.
+    open: usize,
+    kind: Kind,
+}
+
+enum Kind {
+    Struct(Vec<(String, Node)>),
+    List(Vec<Node>),
+    Atom,
+}
+
+impl Node {
+    fn field(&self, name: &str) -> Option<&Node> {
+        match &self.kind {
+            Kind::Struct(f) => f.iter().find(|(k, _)| k == name).map(|(_, v)| v),
+            _ => None,
+        }
+    }
+    fn text<'a>(&self, src: &'a str) -> &'a str {
+        &src[self.start..self.end]
+    }
+}
+
+/// Just enough of a RON reader to find where values start and end.
+struct Scanner<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl Scanner<'_> {
+    fn skip_ws(&mut self) {
+        loop {
+            while self.i < self.s.len() && self.s[self.i].is_ascii_whitespace() {
+                self.i += 1;
+            }
+            if self.s[self.i..].starts_with(b"//") {
+                while self.i < self.s.len() && self.s[self.i] != b'\n' {
+                    self.i += 1;
+                }
+            } else if self.s[self.i..].starts_with(b"/*") {
+                let rest = &self.s[self.i + 2..];
+                self.i += 2 + rest.windows(2).position(|w| w == b"*/").map_or(rest.len(), |p| p + 2);
+            } else {
+                return;
+            }
+        }
+    }
+
+    fn skip_attributes(&mut self) {
+        self.skip_ws();
+        while self.s[self.i..].starts_with(b"#![") {
+            while self.i < self.s.len() && self.s[self.i] != b']' {
+                self.i += 1;
+            }
+            self.i += 1;
+            self.skip_ws();
+        }
+    }
+
+    fn peek(&self) -> Option<u8> {
+        self.s.get(self.i).copied()
+    }
+
+    fn ident(&mut self) -> Option<String> {
+        let start = self.i;
+        while self.peek().is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_') {
+            self.i += 1;
+        }
+        (self.i > start).then(|| String::from_utf8_lossy(&self.s[start..self.i]).into_owned())
+    }
+
+    fn value(&mut self) -> Result<Node> {
+        self.skip_ws();
+        let start = self.i;
+        match self.peek() {
+            Some(b'"') => {
+                self.i += 1;
+                while let Some(c) = self.peek() {
+                    self.i += 1;
+                    if c == b'\\' {
+                        self.i += 1;
+                    } else if c == b'"' {
+                        break;
+                    }
+                }
+                Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+            }
+            Some(b'[') => {
+                self.i += 1;
+                let mut items = Vec::new();
+                loop {
+                    self.skip_ws();
+                    if self.peek() == Some(b']') {
+                        self.i += 1;
+                        break;
+                    }
+                    items.push(self.value()?);
+                    self.skip_ws();
+                    if self.peek() == Some(b',') {
+                        self.i += 1;
+                    }
+                }
+                Ok(Node { start, end: self.i, open: start, kind: Kind::List(items) })
+            }
+            Some(b'{') => {
+                let end = self.skip_balanced(b'{', b'}')?;
+                Ok(Node { start, end, open: start, kind: Kind::Atom })
+            }
+            Some(b'(') => self.parens(start),
+            Some(c) if c.is_ascii_alphabetic() || c == b'_' => {
+                self.ident();
+                if self.peek() == Some(b'(') {
+                    self.parens(start)
+                } else {
+                    Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+                }
+            }
+            Some(_) => {
+                while self.peek().is_some_and(|c| !matches!(c, b',' | b')' | b']' | b'}') && !c.is_ascii_whitespace()) {
+                    self.i += 1;
+                }
+                Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+            }
+            None => bail!("unexpected end of input"),
+        }
+    }
+
+    fn skip_balanced(&mut self, open: u8, close: u8) -> Result<usize> {
+        let mut depth = 0;
+        while let Some(c) = self.peek() {
+            self.i += 1;
+            if c == b'"' {
+                self.i -= 1;
+                self.value()?;
+                continue;
+            }
+            if c == open {
+                depth += 1;
+            } else if c == close {
+                depth -= 1;
+                if depth == 0 {
+                    return Ok(self.i);
+                }
+            }
+        }
+        bail!("unbalanced brackets")
+    }
+
+    /// `( ... )`: a struct when it holds `name: value` pairs, else a tuple (an atom here).
+    fn parens(&mut self, start: usize) -> Result<Node> {
+        let open = self.i;
+        let save = self.i;
+        self.i += 1;
+        self.skip_ws();
+        let mut fields = Vec::new();
+        loop {
+            self.skip_ws();
+            if self.peek() == Some(b')') {
+                self.i += 1;
+                return Ok(Node { start, end: self.i, open, kind: Kind::Struct(fields) });
+            }
+            let key_start = self.i;
+            let key = self.ident();
+            self.skip_ws();
+            match key {
+                Some(k) if self.peek() == Some(b':') => {
+                    self.i += 1;
+                    fields.push((k, self.value()?));
+                    self.skip_ws();
+                    if self.peek() == Some(b',') {
+                        self.i += 1;
+                    }
+                }
+                _ => {
+                    // A tuple: treat the whole thing as one value.
+                    let _ = key_start;
+                    self.i = save;
+                    let end = self.skip_balanced(b'(', b')')?;
+                    return Ok(Node { start, end, open, kind: Kind::Atom });
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SCENARIO: &str = r#"// comment
+Scenario(
+    plugins: ["cartpole"],
+    env: CartPole(max_steps: 200),
+    stages: [
+        Train(name: "train", agent: Random(), budget: Episodes(20)),
+    ],
+)"#;
+
+    #[test]
+    fn replaces_and_inserts_fields() {
+        let t = apply(SCENARIO, &["stages.train.budget=Episodes(3)".into(), "env.max_steps=10".into()]).unwrap();
+        assert!(t.contains("budget: Episodes(3)") && t.contains("CartPole(max_steps: 10)"), "{t}");
+        let t = apply(SCENARIO, &["seed=7".into(), "stages.0.agent.foo=1".into()]).unwrap();
+        assert!(t.contains("Scenario(seed: 7,") && t.contains("Random(foo: 1, )"), "{t}");
+        assert_eq!(t.lines().count(), SCENARIO.lines().count(), "lines keep their numbers");
+        assert!(apply(SCENARIO, &["stages.nope.budget=1".into()]).is_err());
+        assert!(apply(SCENARIO, &["novalue".into()]).is_err());
+    }
+}

@@ -1,0 +1,49 @@
+//! Run directories: `run.ron` (the resolved scenario), `meta.json`, one folder per stage.
+
+use crate::loader::LoadedPlugin;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+/// `runs/<name>-<UTC timestamp>` under `base`.
+pub fn default_dir(base: &Path, name: &str) -> PathBuf {
+    let stamp = humantime::format_rfc3339_seconds(SystemTime::now()).to_string();
+    let stamp: String = stamp.chars().filter(|c| c.is_ascii_digit() || *c == 'T').collect::<String>().replace('T', "-");
+    base.join(format!("{name}-{stamp}"))
+}
+
+/// Writes `contents` to `path` atomically (temporary file, fsync, rename).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write;
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    f.write_all(contents)?;
+    f.sync_all()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// The run's provenance, written to `meta.json`.
+pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> serde_json::Value {
+    let commit = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    serde_json::json!({
+        "rlrt_version": rlrt_core::plugin::FRAMEWORK_VERSION,
+        "rustc": rlrt_core::plugin::RUSTC_VERSION,
+        "profile": rlrt_core::plugin::BUILD_PROFILE,
+        "seed": seed,
+        "scenario_file": scenario_file.display().to_string(),
+        "plugins": plugins.iter().map(|p| serde_json::json!({
+            "name": p.name, "package": p.package, "version": p.version, "file": p.file.display().to_string(),
+        })).collect::<Vec<_>>(),
+        "git_commit": commit,
+        "host": gethostname::gethostname().to_string_lossy(),
+        "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        "started": humantime::format_rfc3339_seconds(SystemTime::now()).to_string(),
+    })
+}

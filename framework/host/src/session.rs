@@ -1,0 +1,59 @@
+//! Loading a scenario end to end: pass 1, plugins, pass 2.
+
+use crate::builtin;
+use crate::loader::{self, LoadedPlugin};
+use crate::overrides;
+use crate::scenario::{self, Scenario};
+use anyhow::Context;
+use rlrt_core::{Registrar, Registry};
+use std::path::{Path, PathBuf};
+
+/// A parsed scenario and what it needed to parse.
+pub struct Session {
+    /// The scenario file.
+    pub path: PathBuf,
+    /// Its text, after `--set` overrides.
+    pub text: String,
+    /// The parsed scenario.
+    pub scenario: Scenario,
+    /// The plugins it loaded.
+    pub plugins: Vec<LoadedPlugin>,
+    /// The registry they filled (lives for the whole process: plugins are never unloaded).
+    pub registry: &'static Registry,
+}
+
+/// A registry with the framework's built-in components.
+pub fn builtin_registry() -> Registry {
+    let mut registry = Registry::new();
+    builtin::register(&mut Registrar::new(&mut registry, "rlrt", tracing::dispatcher::get_default(|d| d.clone())));
+    registry
+}
+
+/// Loads the named plugins into `registry`, searching `extra_dirs` first.
+pub fn load_plugins(names: &[String], extra_dirs: &[PathBuf], registry: &mut Registry) -> anyhow::Result<Vec<LoadedPlugin>> {
+    let dirs = loader::search_path(extra_dirs);
+    let mut loaded = Vec::new();
+    for name in names {
+        let file = loader::find(name, &dirs)?;
+        loaded.push(loader::load(name, &file, registry)?);
+    }
+    Ok(loaded)
+}
+
+/// Reads `path`, applies `sets` (`path=value` overrides), loads the plugins and parses it.
+pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
+    let original = std::fs::read_to_string(path)
+        .map_err(|source| crate::error::ScenarioError::Read { file: path.to_path_buf(), source })?;
+    let text = overrides::apply(&original, sets).with_context(|| format!("applying --set to {}", path.display()))?;
+    open_text(path, text)
+}
+
+/// Like [`open`], for scenario text that was already read (e.g. a run's `run.ron`).
+pub fn open_text(path: &Path, text: String) -> anyhow::Result<Session> {
+    let header = scenario::read_header(path, &text)?;
+    let mut registry = builtin_registry();
+    let plugins = load_plugins(&header.plugins, &scenario::plugin_dirs(path, &header), &mut registry)?;
+    let registry: &'static Registry = Box::leak(Box::new(registry));
+    let scenario = scenario::parse(path, &text, registry)?;
+    Ok(Session { path: path.to_path_buf(), text, scenario, plugins, registry })
+}
