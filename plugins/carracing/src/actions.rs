@@ -8,7 +8,13 @@ use serde::{Deserialize, Serialize};
 pub type Controls = [f64; 3];
 
 /// Gymnasium's `Discrete(5)`: noop, right, left, gas, brake.
-pub const GYMNASIUM5: [Controls; 5] = [[0.0, 0.0, 0.0], [0.6, 0.0, 0.0], [-0.6, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 0.8]];
+pub const GYMNASIUM5: [Controls; 5] = [
+    [0.0, 0.0, 0.0],
+    [0.6, 0.0, 0.0],
+    [-0.6, 0.0, 0.0],
+    [0.0, 0.2, 0.0],
+    [0.0, 0.0, 0.8],
+];
 
 /// Steering levels of [`PAPER20`] (continuous steer values, negative = left).
 pub const PAPER20_STEER: [f64; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];

@@ -40,7 +40,12 @@ pub const HULL_POLY3: [Vec2; 8] = [
     [-25.0, 20.0],
 ];
 /// Rear spoiler.
-pub const HULL_POLY4: [Vec2; 4] = [[-50.0, -120.0], [50.0, -120.0], [50.0, -90.0], [-50.0, -90.0]];
+pub const HULL_POLY4: [Vec2; 4] = [
+    [-50.0, -120.0],
+    [50.0, -120.0],
+    [50.0, -90.0],
+    [-50.0, -90.0],
+];
 
 /// Hull mass as Box2D computes it from the four polygons (kg; overlaps count twice).
 pub const HULL_MASS: f64 = 7.06;
@@ -129,12 +134,17 @@ fn mass() -> Mass {
     }
     com = [com[0] / total, com[1] / total];
     let hull_c = HULL_INERTIA_ORIGIN - HULL_MASS * (HULL_COM[0].powi(2) + HULL_COM[1].powi(2));
-    let mut inertia = hull_c + HULL_MASS * ((HULL_COM[0] - com[0]).powi(2) + (HULL_COM[1] - com[1]).powi(2));
+    let mut inertia =
+        hull_c + HULL_MASS * ((HULL_COM[0] - com[0]).powi(2) + (HULL_COM[1] - com[1]).powi(2));
     for i in 0..4 {
         let a = anchor(i);
         inertia += WHEEL_INERTIA + WHEEL_MASS * ((a[0] - com[0]).powi(2) + (a[1] - com[1]).powi(2));
     }
-    Mass { total, com, inertia }
+    Mass {
+        total,
+        com,
+        inertia,
+    }
 }
 
 fn sign(v: f64) -> f64 {
@@ -157,7 +167,8 @@ impl Car {
     /// `m_h|c − c0|² + I_h(θ − β)² + Σ m_w|anchor_i(c, θ) − wheel_i|²`; the wheels keep angle
     /// `angle`, so the joints start at `angle − θ`.
     pub fn new(angle: f64, x: f64, y: f64) -> Car {
-        let i_hull_c = HULL_INERTIA_ORIGIN - HULL_MASS * (HULL_COM[0].powi(2) + HULL_COM[1].powi(2));
+        let i_hull_c =
+            HULL_INERTIA_ORIGIN - HULL_MASS * (HULL_COM[0].powi(2) + HULL_COM[1].powi(2));
         let lc_w = rotate(angle, HULL_COM);
         let c0 = [x + lc_w[0], y + lc_w[1]];
         let wheel_at: [Vec2; 4] = std::array::from_fn(|i| [x + anchor(i)[0], y + anchor(i)[1]]);
@@ -174,10 +185,12 @@ impl Car {
                 c[1] += WHEEL_MASS * (wheel_at[i][1] - rel[i][1]);
             }
             c = [c[0] / hull_mass_sum, c[1] / hull_mass_sum];
-            let mut f = HULL_MASS * ((c[0] - c0[0]).powi(2) + (c[1] - c0[1]).powi(2)) + i_hull_c * (th - angle).powi(2);
+            let mut f = HULL_MASS * ((c[0] - c0[0]).powi(2) + (c[1] - c0[1]).powi(2))
+                + i_hull_c * (th - angle).powi(2);
             for i in 0..4 {
                 f += WHEEL_MASS
-                    * ((c[0] + rel[i][0] - wheel_at[i][0]).powi(2) + (c[1] + rel[i][1] - wheel_at[i][1]).powi(2));
+                    * ((c[0] + rel[i][0] - wheel_at[i][0]).powi(2)
+                        + (c[1] + rel[i][1] - wheel_at[i][1]).powi(2));
             }
             (f, c)
         };
@@ -212,7 +225,13 @@ impl Car {
     /// A car at rest exactly at `(x, y)`, `angle`, joints at 0 (no initial projection: for
     /// Gymnasium's standalone-car measurements, which start at angle 0).
     pub fn at_rest(angle: f64, x: f64, y: f64) -> Car {
-        Car { pos: [x, y], angle, vel: [0.0, 0.0], ang_vel: 0.0, wheels: [Wheel::default(); 4] }
+        Car {
+            pos: [x, y],
+            angle,
+            vel: [0.0, 0.0],
+            ang_vel: 0.0,
+            wheels: [Wheel::default(); 4],
+        }
     }
 
     /// Sets the front wheels' steering target (Gymnasium's `car.steer(s)`: positive turns left).
@@ -253,7 +272,10 @@ impl Car {
     pub fn hull_velocity(&self) -> Vec2 {
         let m = mass();
         let r = rotate(self.angle, [HULL_COM[0] - m.com[0], HULL_COM[1] - m.com[1]]);
-        [self.vel[0] - self.ang_vel * r[1], self.vel[1] + self.ang_vel * r[0]]
+        [
+            self.vel[0] - self.ang_vel * r[1],
+            self.vel[1] + self.ang_vel * r[0],
+        ]
     }
 
     /// Speed of the hull's centre of mass (the indicator's `true_speed`), m/s.
@@ -265,7 +287,10 @@ impl Car {
     /// World centre and angle of wheel `i`.
     pub fn wheel_pose(&self, i: usize) -> (Vec2, f64) {
         let a = rotate(self.angle, anchor(i));
-        ([self.pos[0] + a[0], self.pos[1] + a[1]], self.angle + self.wheels[i].joint_angle)
+        (
+            [self.pos[0] + a[0], self.pos[1] + a[1]],
+            self.angle + self.wheels[i].joint_angle,
+        )
     }
 
     /// One physics step of `dt` seconds: Gymnasium's `car.step(dt)` followed by `world.Step`.
@@ -286,7 +311,10 @@ impl Car {
             let forw = [-s, c];
             let side = [c, s];
             let r = [pos[0] - com[0], pos[1] - com[1]];
-            let vel = [self.vel[0] - self.ang_vel * r[1], self.vel[1] + self.ang_vel * r[0]];
+            let vel = [
+                self.vel[0] - self.ang_vel * r[1],
+                self.vel[1] + self.ang_vel * r[0],
+            ];
             let vf = forw[0] * vel[0] + forw[1] * vel[1];
             let vs = side[0] * vel[0] + side[1] * vel[1];
             w.omega += dt * ENGINE_POWER * w.gas / WHEEL_MOMENT_OF_INERTIA / (w.omega.abs() + 5.0);
@@ -323,7 +351,9 @@ impl Car {
         let mut d_rate = 0.0;
         for (i, w) in self.wheels.iter_mut().enumerate() {
             let mut rate = motor[i];
-            if (w.joint_angle >= STEER_LIMIT && rate > 0.0) || (w.joint_angle <= -STEER_LIMIT && rate < 0.0) {
+            if (w.joint_angle >= STEER_LIMIT && rate > 0.0)
+                || (w.joint_angle <= -STEER_LIMIT && rate < 0.0)
+            {
                 rate = 0.0;
             }
             d_rate += rate - w.rate;
@@ -350,9 +380,11 @@ impl Car {
             w.joint_angle += dt * w.rate;
             if limit_active {
                 if w.joint_angle > STEER_LIMIT {
-                    w.joint_angle -= (w.joint_angle - STEER_LIMIT - ANGULAR_SLOP).clamp(0.0, MAX_ANGULAR_CORRECTION);
+                    w.joint_angle -= (w.joint_angle - STEER_LIMIT - ANGULAR_SLOP)
+                        .clamp(0.0, MAX_ANGULAR_CORRECTION);
                 } else if w.joint_angle < -STEER_LIMIT {
-                    w.joint_angle += (-w.joint_angle - STEER_LIMIT - ANGULAR_SLOP).clamp(0.0, MAX_ANGULAR_CORRECTION);
+                    w.joint_angle += (-w.joint_angle - STEER_LIMIT - ANGULAR_SLOP)
+                        .clamp(0.0, MAX_ANGULAR_CORRECTION);
                 }
             }
         }

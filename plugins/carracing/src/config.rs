@@ -1,6 +1,8 @@
 //! The scenario configuration of the CarRacing environment.
 
 use crate::actions::ActionSet;
+use crate::env::CarRacing;
+use rlrt_core::{BuildContext, Env, EnvConfig, Validate};
 use serde::{Deserialize, Serialize};
 
 /// Episode rules (`variant:` in a scenario).
@@ -70,10 +72,16 @@ impl CarRacingConfig {
     /// Checks the values.
     pub fn check(&self) -> Result<(), String> {
         if !(1..=8).contains(&self.supersample) {
-            return Err(format!("supersample must be in 1..=8, got {}", self.supersample));
+            return Err(format!(
+                "supersample must be in 1..=8, got {}",
+                self.supersample
+            ));
         }
         if !(1..=8).contains(&self.render_supersample) {
-            return Err(format!("render_supersample must be in 1..=8, got {}", self.render_supersample));
+            return Err(format!(
+                "render_supersample must be in 1..=8, got {}",
+                self.render_supersample
+            ));
         }
         if let Some(t) = self.actions.table() {
             if t.is_empty() {
@@ -87,5 +95,17 @@ impl CarRacingConfig {
             return Err("lap_complete_percent must be finite".into());
         }
         Ok(())
+    }
+}
+
+impl Validate for CarRacingConfig {
+    fn validate(&self) -> Result<(), String> {
+        self.check()
+    }
+}
+
+impl EnvConfig for CarRacingConfig {
+    fn build(&self, ctx: &BuildContext<'_>) -> rlrt_core::Result<Box<dyn Env>> {
+        Ok(Box::new(CarRacing::with_seed(self.clone(), ctx.seed)?))
     }
 }

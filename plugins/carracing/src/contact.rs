@@ -25,13 +25,21 @@ impl ConvexPoly {
         let mut p: Vec<Vec2> = pts.to_vec();
         p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
         p.dedup();
-        let cross = |o: Vec2, a: Vec2, b: Vec2| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+        let cross = |o: Vec2, a: Vec2, b: Vec2| {
+            (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        };
         let mut hull: Vec<Vec2> = Vec::with_capacity(p.len() + 1);
         for pass in 0..2 {
             let start = hull.len();
-            let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+            let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+                Box::new(p.iter())
+            } else {
+                Box::new(p.iter().rev())
+            };
             for &q in iter {
-                while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+                {
                     hull.pop();
                 }
                 hull.push(q);
@@ -43,7 +51,12 @@ impl ConvexPoly {
 
     /// A polygon from vertices already convex and counter-clockwise (or clockwise: SAT does not care).
     pub fn new(pts: Vec<Vec2>) -> ConvexPoly {
-        let mut aabb = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let mut aabb = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
         for p in &pts {
             aabb[0] = aabb[0].min(p[0]);
             aabb[1] = aabb[1].min(p[1]);
@@ -123,7 +136,14 @@ impl TileIndex {
         let origin = [lo[0] - 1.0, lo[1] - 1.0];
         let nx = (((hi[0] - origin[0]) / cell) as usize + 2).max(1);
         let ny = (((hi[1] - origin[1]) / cell) as usize + 2).max(1);
-        let mut idx = TileIndex { tiles, origin, cell, nx, ny, cells: vec![Vec::new(); nx * ny] };
+        let mut idx = TileIndex {
+            tiles,
+            origin,
+            cell,
+            nx,
+            ny,
+            cells: vec![Vec::new(); nx * ny],
+        };
         for (k, t) in idx.tiles.iter().enumerate() {
             let (x0, y0, x1, y1) = idx.cell_range(&t.aabb, TOUCH_MARGIN);
             for cy in y0..=y1 {
@@ -136,7 +156,8 @@ impl TileIndex {
     }
 
     fn cell_range(&self, aabb: &[f64; 4], margin: f64) -> (usize, usize, usize, usize) {
-        let f = |v: f64, o: f64, n: usize| (((v - o) / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let f =
+            |v: f64, o: f64, n: usize| (((v - o) / self.cell).floor().max(0.0) as usize).min(n - 1);
         (
             f(aabb[0] - margin, self.origin[0], self.nx),
             f(aabb[1] - margin, self.origin[1], self.ny),

@@ -2,7 +2,10 @@
 //! renderer, with Gymnasium's step order.
 
 use crate::actions::Controls;
-use crate::car::{Car, FRICTION_LIMIT, SIZE, WHEEL_R, WHEEL_W, HULL_POLY1, HULL_POLY2, HULL_POLY3, HULL_POLY4, WHEELPOS};
+use crate::car::{
+    Car, FRICTION_LIMIT, HULL_POLY1, HULL_POLY2, HULL_POLY3, HULL_POLY4, SIZE, WHEELPOS, WHEEL_R,
+    WHEEL_W,
+};
 use crate::config::{CarRacingConfig, Variant};
 use crate::contact::{ConvexPoly, TileIndex};
 use crate::raster::{Raster, Rgb};
@@ -69,7 +72,12 @@ pub struct CarRacing {
 fn wheel_box(center: Vec2, angle: f64) -> ConvexPoly {
     let (w, r) = (WHEEL_W * SIZE, WHEEL_R * SIZE);
     let (s, c) = angle.sin_cos();
-    let tr = |p: Vec2| [center[0] + c * p[0] - s * p[1], center[1] + s * p[0] + c * p[1]];
+    let tr = |p: Vec2| {
+        [
+            center[0] + c * p[0] - s * p[1],
+            center[1] + s * p[0] + c * p[1],
+        ]
+    };
     ConvexPoly::new(vec![tr([-w, r]), tr([w, r]), tr([w, -r]), tr([-w, -r])])
 }
 
@@ -88,22 +96,27 @@ fn hull_polys(pos: Vec2, angle: f64) -> [ConvexPoly; 4] {
 }
 
 impl CarRacing {
-    /// A new environment (call [`Env::reset`] before stepping). Fails on invalid config values.
+    /// A new environment whose unseeded resets draw from a random seed (call [`Env::reset`]
+    /// before stepping). Fails on invalid config values.
     pub fn new(config: CarRacingConfig) -> anyhow::Result<CarRacing> {
+        use std::hash::{BuildHasher, Hasher};
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(0x5eed);
+        CarRacing::with_seed(config, h.finish())
+    }
+
+    /// A new environment whose `reset(None)` continues the stream of `seed` (as if the first
+    /// reset had been `reset(Some(seed))`). Fails on invalid config values.
+    pub fn with_seed(config: CarRacingConfig, seed: u64) -> anyhow::Result<CarRacing> {
         config.check().map_err(anyhow::Error::msg)?;
-        let seed = {
-            use std::hash::{BuildHasher, Hasher};
-            let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-            h.write_u64(0x5eed);
-            h.finish()
-        };
-        let mut rng = NumpyRng::new(seed);
-        let track = Track::generate(&mut rng);
+        // A placeholder episode from a throwaway stream, so that the env's own stream is
+        // untouched until the first reset.
+        let track = Track::generate(&mut NumpyRng::new(0));
         let mut env = CarRacing {
             raster: Raster::new(STATE_SIZE, STATE_SIZE, config.supersample),
             human: None,
             config,
-            rng,
+            rng: NumpyRng::new(0),
             tiles: TileIndex::new(&track.tiles),
             track,
             road: Vec::new(),
@@ -123,6 +136,7 @@ impl CarRacing {
             scratch_tiles: Vec::new(),
         };
         env.start_episode();
+        env.rng = NumpyRng::new(seed);
         Ok(env)
     }
 
@@ -198,8 +212,15 @@ impl CarRacing {
         }
         let start = self.track.points[0];
         // Contacts of Gymnasium's initial pose: wheels at the unrotated anchor offsets.
-        let wheels: [ConvexPoly; 4] =
-            std::array::from_fn(|i| wheel_box([start.x + WHEELPOS[i][0] * SIZE, start.y + WHEELPOS[i][1] * SIZE], start.beta));
+        let wheels: [ConvexPoly; 4] = std::array::from_fn(|i| {
+            wheel_box(
+                [
+                    start.x + WHEELPOS[i][0] * SIZE,
+                    start.y + WHEELPOS[i][1] * SIZE,
+                ],
+                start.beta,
+            )
+        });
         let hull = hull_polys([start.x, start.y], start.beta);
         self.update_contacts(&wheels, &hull);
         self.car = Car::new(start.beta, start.x, start.y);
@@ -227,7 +248,10 @@ impl CarRacing {
                     self.reward += 1000.0 / n as f64;
                     self.tile_visited_count += 1;
                     new_tile = true;
-                    if k == 0 && self.tile_visited_count as f64 / n as f64 > self.config.lap_complete_percent {
+                    if k == 0
+                        && self.tile_visited_count as f64 / n as f64
+                            > self.config.lap_complete_percent
+                    {
                         self.new_lap = true;
                     }
                 }
@@ -249,12 +273,22 @@ impl CarRacing {
     pub fn controls(&self, action: &Action) -> anyhow::Result<Controls> {
         match (self.config.actions.table(), action) {
             (None, Action::Continuous(v)) => {
-                anyhow::ensure!(v.len() == 3, "CarRacing: a continuous action is [steer, gas, brake], got {} values", v.len());
-                anyhow::ensure!(v.iter().all(|x| x.is_finite()), "CarRacing: action values must be finite, got {v:?}");
+                anyhow::ensure!(
+                    v.len() == 3,
+                    "CarRacing: a continuous action is [steer, gas, brake], got {} values",
+                    v.len()
+                );
+                anyhow::ensure!(
+                    v.iter().all(|x| x.is_finite()),
+                    "CarRacing: action values must be finite, got {v:?}"
+                );
                 Ok([v[0] as f64, v[1] as f64, v[2] as f64])
             }
             (Some(t), Action::Discrete(i)) => t.get(*i).copied().ok_or_else(|| {
-                anyhow::anyhow!("CarRacing: action {i} is out of range (the action set has {} actions)", t.len())
+                anyhow::anyhow!(
+                    "CarRacing: action {i} is out of range (the action set has {} actions)",
+                    t.len()
+                )
             }),
             (None, Action::Discrete(i)) => {
                 anyhow::bail!("CarRacing: got discrete action {i}, but `actions: Continuous` expects [steer, gas, brake]")
@@ -289,7 +323,11 @@ impl CarRacing {
         self.car.step(DT, limits);
         self.t += DT;
         self.steps += 1;
-        self.steps_without_new_tile = if new_tile { 0 } else { self.steps_without_new_tile + 1 };
+        self.steps_without_new_tile = if new_tile {
+            0
+        } else {
+            self.steps_without_new_tile + 1
+        };
 
         self.reward -= 0.1;
         let mut step_reward = self.reward - self.prev_reward;
@@ -326,9 +364,18 @@ impl CarRacing {
                 }
             }
         }
-        let truncated = !terminated && self.config.max_episode_steps.is_some_and(|m| self.steps >= m);
+        let truncated = !terminated
+            && self
+                .config
+                .max_episode_steps
+                .is_some_and(|m| self.steps >= m);
         self.fill_info(&mut info);
-        Outcome { reward: step_reward, terminated, truncated, info }
+        Outcome {
+            reward: step_reward,
+            terminated,
+            truncated,
+            info,
+        }
     }
 
     fn fill_info(&self, info: &mut Info) {
@@ -362,7 +409,8 @@ impl CarRacing {
         };
         let raster = if human {
             let ss = self.config.render_supersample;
-            self.human.get_or_insert_with(|| Raster::new(VIDEO_W, VIDEO_H, ss))
+            self.human
+                .get_or_insert_with(|| Raster::new(VIDEO_W, VIDEO_H, ss))
         } else {
             &mut self.raster
         };
@@ -401,7 +449,12 @@ impl Env for CarRacing {
 
     fn action_space(&self) -> Space {
         match self.config.actions.table() {
-            None => Space::Box { dtype: rlrt_core::DType::F32, shape: vec![3], low: -1.0, high: 1.0 },
+            None => Space::Box {
+                dtype: rlrt_core::DType::F32,
+                shape: vec![3],
+                low: -1.0,
+                high: 1.0,
+            },
             Some(t) => Space::Discrete(t.len()),
         }
     }
@@ -414,7 +467,13 @@ impl Env for CarRacing {
     fn step(&mut self, action: &Action) -> rlrt_core::Result<Step> {
         let c = self.controls(action)?;
         let o = self.step_controls(c);
-        Ok(Step { obs: self.observation(), reward: o.reward, terminated: o.terminated, truncated: o.truncated, info: o.info })
+        Ok(Step {
+            obs: self.observation(),
+            reward: o.reward,
+            terminated: o.terminated,
+            truncated: o.truncated,
+            info: o.info,
+        })
     }
 
     fn render(&mut self) -> rlrt_core::Result<Option<Obs>> {

@@ -1,12 +1,12 @@
 //! The score digits of the indicator bar, as our own seven-segment glyphs.
 //!
 //! Gymnasium renders the score with pygame's FreeSansBold at 42 px. We do not ship that font;
-//! these glyphs use its metrics (23 px advance, 13 px for `-`, ink 20 × 30 px starting 3 px below
+//! these glyphs use its metrics (about 24 px advance, 13 px for `-`, ink 20 × 30 px starting 3 px below
 //! the top of a 46 px line) so the text covers the same pixels of the state, with a different
 //! shape. In the 96×96 state the score spans about 10 × 4 pixels.
 
-/// Advance of a digit (px at 42 px size).
-const DIGIT_ADVANCE: i32 = 23;
+/// Advance of a digit within a string (px at 42 px size; pygame's "0006" spans 93 px of ink).
+const DIGIT_ADVANCE: i32 = 24;
 /// Advance of the minus sign.
 const MINUS_ADVANCE: i32 = 13;
 /// Height of the text line.
@@ -17,13 +17,23 @@ const STROKE: i32 = 4;
 /// Segments a..g of a seven-segment digit (a top, b top-right, c bottom-right, d bottom,
 /// e bottom-left, f top-left, g middle).
 const SEGMENTS: [u8; 10] = [
-    0b0111111, 0b0000110, 0b1011011, 0b1001111, 0b1100110, 0b1101101, 0b1111101, 0b0000111, 0b1111111, 0b1101111,
+    0b0111111, 0b0000110, 0b1011011, 0b1001111, 0b1100110, 0b1101101, 0b1111101, 0b0000111,
+    0b1111111, 0b1101111,
 ];
 
 /// Axis-aligned rectangles `[x0, y0, x1, y1]` (inclusive, final window pixels) of the text
 /// `s` (digits and `-`) centred at `(cx, cy)` like pygame's `text_rect.center = (cx, cy)`.
 pub fn text_rects(s: &str, cx: i32, cy: i32) -> Vec<[i32; 4]> {
-    let width: i32 = s.chars().map(|c| if c == '-' { MINUS_ADVANCE } else { DIGIT_ADVANCE }).sum::<i32>() + 4;
+    let width: i32 = s
+        .chars()
+        .map(|c| {
+            if c == '-' {
+                MINUS_ADVANCE
+            } else {
+                DIGIT_ADVANCE
+            }
+        })
+        .sum::<i32>();
     let mut x = cx - width / 2;
     let top = cy - LINE_HEIGHT / 2;
     let mut out = Vec::new();
@@ -42,12 +52,12 @@ pub fn text_rects(s: &str, cx: i32, cy: i32) -> Vec<[i32; 4]> {
         let seg = SEGMENTS[d as usize];
         let t = STROKE;
         let rects = [
-            [x0, y0, x1, y0 + t - 1],         // a
-            [x1 - t + 1, y0, x1, ym],         // b
-            [x1 - t + 1, ym, x1, y1],         // c
-            [x0, y1 - t + 1, x1, y1],         // d
-            [x0, ym, x0 + t - 1, y1],         // e
-            [x0, y0, x0 + t - 1, ym],         // f
+            [x0, y0, x1, y0 + t - 1],             // a
+            [x1 - t + 1, y0, x1, ym],             // b
+            [x1 - t + 1, ym, x1, y1],             // c
+            [x0, y1 - t + 1, x1, y1],             // d
+            [x0, ym, x0 + t - 1, y1],             // e
+            [x0, y0, x0 + t - 1, ym],             // f
             [x0, ym - t / 2, x1, ym + t / 2 - 1], // g
         ];
         for (k, r) in rects.iter().enumerate() {

@@ -8,6 +8,8 @@
 //! [`car`] (dynamics), [`contact`] (tile contacts), [`raster`] and [`render`] (drawing),
 //! [`font`] (score digits), [`actions`], [`config`], [`env`] (the environment) and [`bench`].
 
+#![warn(missing_docs)]
+
 pub mod actions;
 pub mod bench;
 pub mod car;
@@ -23,3 +25,18 @@ pub mod track;
 pub use actions::ActionSet;
 pub use config::{CarRacingConfig, Variant};
 pub use env::CarRacing;
+
+/// Registers this plugin's components: the env `CarRacing` and the benchmark `env`.
+pub fn register(r: &mut rlrt_core::Registrar<'_>) {
+    r.env::<CarRacingConfig>(
+        "CarRacing",
+        "Gymnasium's CarRacing-v3 (96x96 RGB; variants Gymnasium | Paper | NoTermination; actions Continuous | Gymnasium5 | Paper20 | Custom)",
+    );
+    r.benchmark(
+        "env",
+        "CarRacing single-thread steps/s with the 96x96 state drawn every step (vs Gymnasium)",
+        bench::run,
+    );
+}
+
+rlrt_core::export_plugin!(register);

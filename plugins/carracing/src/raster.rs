@@ -33,7 +33,6 @@ pub struct Raster {
     out_h: usize,
     ss: usize,
     sw: usize,
-    sh: usize,
     buf: Vec<u8>,
     palette: Vec<Rgb>,
     /// For window column X in 0..=1000: the first sample column whose window pixel is ≥ X.
@@ -49,14 +48,30 @@ impl Raster {
     pub fn new(out_w: usize, out_h: usize, ss: usize) -> Raster {
         let ss = ss.max(1);
         let (sw, sh) = (out_w * ss, out_h * ss);
-        let win_col: Vec<i32> =
-            (0..sw).map(|i| ((i as f64 + 0.5) * WINDOW_W as f64 / sw as f64).floor() as i32).collect();
-        let win_row: Vec<i32> =
-            (0..sh).map(|j| ((j as f64 + 0.5) * WINDOW_H as f64 / sh as f64).floor() as i32).collect();
+        let win_col: Vec<i32> = (0..sw)
+            .map(|i| ((i as f64 + 0.5) * WINDOW_W as f64 / sw as f64).floor() as i32)
+            .collect();
+        let win_row: Vec<i32> = (0..sh)
+            .map(|j| ((j as f64 + 0.5) * WINDOW_H as f64 / sh as f64).floor() as i32)
+            .collect();
         let first_at_least = |v: &[i32], x: i32| v.partition_point(|&w| w < x);
-        let col_of_x = (0..=WINDOW_W).map(|x| first_at_least(&win_col, x)).collect();
-        let row_of_y = (0..=WINDOW_H).map(|y| first_at_least(&win_row, y)).collect();
-        Raster { out_w, out_h, ss, sw, sh, buf: vec![0; sw * sh], palette: Vec::new(), col_of_x, row_of_y, win_row }
+        let col_of_x = (0..=WINDOW_W)
+            .map(|x| first_at_least(&win_col, x))
+            .collect();
+        let row_of_y = (0..=WINDOW_H)
+            .map(|y| first_at_least(&win_row, y))
+            .collect();
+        Raster {
+            out_w,
+            out_h,
+            ss,
+            sw,
+            buf: vec![0; sw * sh],
+            palette: Vec::new(),
+            col_of_x,
+            row_of_y,
+            win_row,
+        }
     }
 
     /// Output width in pixels.
@@ -98,7 +113,15 @@ impl Raster {
     /// `flipped`: the vertices are in the pre-flip frame (Gymnasium draws the world upside down
     /// and flips the surface), so vertex row `y` lands on final row `799 − y`. Only final rows
     /// `< max_row` are touched (the indicator bar covers the rest).
-    pub fn fill_polygon(&mut self, xs: &[i32], ys: &[i32], rule: FillRule, flipped: bool, max_row: i32, colour: u8) {
+    pub fn fill_polygon(
+        &mut self,
+        xs: &[i32],
+        ys: &[i32],
+        rule: FillRule,
+        flipped: bool,
+        max_row: i32,
+        colour: u8,
+    ) {
         let n = xs.len();
         if n < 3 {
             return;
@@ -111,7 +134,11 @@ impl Raster {
             return;
         }
         // final rows covered by vertex rows miny..=maxy
-        let (f0, f1) = if flipped { (WINDOW_H - 1 - maxy, WINDOW_H - 1 - miny) } else { (miny, maxy) };
+        let (f0, f1) = if flipped {
+            (WINDOW_H - 1 - maxy, WINDOW_H - 1 - miny)
+        } else {
+            (miny, maxy)
+        };
         let f0 = f0.max(0);
         let f1 = f1.min(max_row.min(WINDOW_H) - 1);
         if f0 > f1 {
@@ -148,7 +175,8 @@ impl Raster {
                     FillRule::Draw => (y >= y1 && y < y2) || (y == maxy && y2 == maxy),
                 };
                 if hit && k < ints.len() {
-                    let (y, y1, y2, x1, x2) = (y as i64, y1 as i64, y2 as i64, x1 as i64, x2 as i64);
+                    let (y, y1, y2, x1, x2) =
+                        (y as i64, y1 as i64, y2 as i64, x1 as i64, x2 as i64);
                     ints[k] = match rule {
                         FillRule::Gfx => ((65536 * (y - y1)) / (y2 - y1)) * (x2 - x1) + 65536 * x1,
                         FillRule::Draw => (y - y1) * (x2 - x1) / (y2 - y1) + x1,
@@ -163,7 +191,10 @@ impl Raster {
                     FillRule::Gfx => {
                         let a = pair[0] + 1;
                         let b = pair[1] - 1;
-                        ((a >> 16) + ((a & 32768) >> 15), (b >> 16) + ((b & 32768) >> 15))
+                        (
+                            (a >> 16) + ((a & 32768) >> 15),
+                            (b >> 16) + ((b & 32768) >> 15),
+                        )
                     }
                     FillRule::Draw => (pair[0], pair[1]),
                 };
@@ -202,13 +233,22 @@ impl Raster {
         let (kx, dx) = pass_constants(WINDOW_W as usize, self.out_w);
         let (ky, dy) = pass_constants(WINDOW_H as usize, self.out_h);
         // Fixed point (16 bits): a pass maps a sum of `ss` values to ⌊sum/ss·gain − loss⌋.
-        let fixed = |gain: f32, loss: f32| (((gain / ss as f32) * 65536.0).round() as i32, (loss * 65536.0).round() as i32);
+        let fixed = |gain: f32, loss: f32| {
+            (
+                ((gain / ss as f32) * 65536.0).round() as i32,
+                (loss * 65536.0).round() as i32,
+            )
+        };
         let (gx, lx) = fixed(kx, dx);
         let (gy, ly) = fixed(ky, dy);
         // Palette colours already reduced by smoothscale's two-level loss on uniform areas.
         let mut flat = [[0u8; 3]; 256];
         for (f, c) in flat.iter_mut().zip(&self.palette) {
-            *f = [c[0].saturating_sub(2), c[1].saturating_sub(2), c[2].saturating_sub(2)];
+            *f = [
+                c[0].saturating_sub(2),
+                c[1].saturating_sub(2),
+                c[2].saturating_sub(2),
+            ];
         }
         let mixed = |band: &[u8], u: usize, o: &mut [u8]| {
             let mut acc = [0i32; 3];
@@ -239,7 +279,8 @@ impl Raster {
                     .zip(rows[1].chunks_exact(4))
                     .zip(rows[2].chunks_exact(4))
                     .zip(rows[3].chunks_exact(4));
-                for (u, ((((a, b), c), d), o)) in words.zip(out_row.chunks_exact_mut(3)).enumerate() {
+                for (u, ((((a, b), c), d), o)) in words.zip(out_row.chunks_exact_mut(3)).enumerate()
+                {
                     let w = u32::from_ne_bytes([a[0], a[1], a[2], a[3]]);
                     if w == a[0] as u32 * 0x0101_0101 && a == b && a == c && a == d {
                         o.copy_from_slice(&flat[a[0] as usize]);
@@ -251,8 +292,11 @@ impl Raster {
             }
             for (u, o) in out_row.chunks_exact_mut(3).enumerate() {
                 let first = band[u * ss];
-                let uniform =
-                    (0..ss).all(|r| band[r * self.sw + u * ss..r * self.sw + u * ss + ss].iter().all(|&s| s == first));
+                let uniform = (0..ss).all(|r| {
+                    band[r * self.sw + u * ss..r * self.sw + u * ss + ss]
+                        .iter()
+                        .all(|&s| s == first)
+                });
                 if uniform {
                     o.copy_from_slice(&flat[first as usize]);
                 } else {
@@ -289,15 +333,24 @@ mod tests {
 
     #[test]
     fn half_covered_pixels_average() {
-        // A polygon covering the left half of the window: pixel column 47 straddles x = 500.
+        // A polygon covering window columns 0..=505: output column 48 (window 500..510.4) is
+        // about half covered.
         let mut r = Raster::new(96, 96, 4);
         r.clear([0, 0, 0]);
         let white = r.colour([255, 255, 255]);
-        r.fill_polygon(&[0, 499, 499, 0], &[0, 0, 799, 799], FillRule::Draw, false, 800, white);
+        r.fill_polygon(
+            &[0, 505, 505, 0],
+            &[0, 0, 799, 799],
+            FillRule::Draw,
+            false,
+            800,
+            white,
+        );
         let mut out = vec![0; 96 * 96 * 3];
         r.downsample(&mut out);
         assert_eq!(out[0], 253);
         assert_eq!(out[95 * 3], 0);
-        assert!(out[47 * 3] > 0 && out[47 * 3] < 253, "{}", out[47 * 3]);
+        assert_eq!(out[47 * 3], 253);
+        assert!(out[48 * 3] > 100 && out[48 * 3] < 150, "{}", out[48 * 3]);
     }
 }

@@ -1,7 +1,9 @@
 //! Drawing the scene the way Gymnasium's `_render` does: camera, playfield, grass, road, car,
 //! indicator bar and score, into a [`Raster`].
 
-use crate::car::{rotate, Car, HULL_POLY1, HULL_POLY2, HULL_POLY3, HULL_POLY4, SIZE, WHEEL_R, WHEEL_W};
+use crate::car::{
+    rotate, Car, HULL_POLY1, HULL_POLY2, HULL_POLY3, HULL_POLY4, SIZE, WHEEL_R, WHEEL_W,
+};
 use crate::font::text_rects;
 use crate::raster::{FillRule, Raster, Rgb, WINDOW_H, WINDOW_W};
 use crate::track::{Vec2, GRASS_DIM, PLAYFIELD};
@@ -73,7 +75,10 @@ pub fn car_polygons(car: &Car, out: &mut Vec<WorldPoly>) {
             let q = rotate(a, p);
             [c[0] + q[0], c[1] + q[1]]
         };
-        out.push(WorldPoly { pts: vec![tr([-w, r]), tr([w, r]), tr([w, -r]), tr([-w, -r])], colour: WHEEL_COLOUR });
+        out.push(WorldPoly {
+            pts: vec![tr([-w, r]), tr([w, r]), tr([w, -r]), tr([-w, -r])],
+            colour: WHEEL_COLOUR,
+        });
         let a1 = car.wheels[i].phase;
         let a2 = a1 + 1.2;
         let (s1, s2) = (a1.sin(), a2.sin());
@@ -88,7 +93,12 @@ pub fn car_polygons(car: &Car, out: &mut Vec<WorldPoly>) {
             c2 = sign(c2);
         }
         out.push(WorldPoly {
-            pts: vec![tr([-w, r * c1]), tr([w, r * c1]), tr([w, r * c2]), tr([-w, r * c2])],
+            pts: vec![
+                tr([-w, r * c1]),
+                tr([w, r * c1]),
+                tr([w, r * c2]),
+                tr([-w, r * c2]),
+            ],
             colour: WHEEL_STRIPE_COLOUR,
         });
     }
@@ -96,10 +106,22 @@ pub fn car_polygons(car: &Car, out: &mut Vec<WorldPoly>) {
         let q = rotate(car.angle, [p[0] * SIZE, p[1] * SIZE]);
         [car.pos[0] + q[0], car.pos[1] + q[1]]
     };
-    out.push(WorldPoly { pts: HULL_POLY1.iter().map(tr).collect(), colour: HULL_COLOUR });
-    out.push(WorldPoly { pts: HULL_POLY2.iter().map(tr).collect(), colour: HULL_COLOUR });
-    out.push(WorldPoly { pts: HULL_POLY3.iter().map(tr).collect(), colour: HULL_COLOUR });
-    out.push(WorldPoly { pts: HULL_POLY4.iter().map(tr).collect(), colour: HULL_COLOUR });
+    out.push(WorldPoly {
+        pts: HULL_POLY1.iter().map(tr).collect(),
+        colour: HULL_COLOUR,
+    });
+    out.push(WorldPoly {
+        pts: HULL_POLY2.iter().map(tr).collect(),
+        colour: HULL_COLOUR,
+    });
+    out.push(WorldPoly {
+        pts: HULL_POLY3.iter().map(tr).collect(),
+        colour: HULL_COLOUR,
+    });
+    out.push(WorldPoly {
+        pts: HULL_POLY4.iter().map(tr).collect(),
+        colour: HULL_COLOUR,
+    });
 }
 
 fn sign(v: f64) -> f64 {
@@ -127,16 +149,30 @@ impl Camera {
         let zoom = 0.1 * 6.0 * (1.0 - t).max(0.0) + FULL_ZOOM * t.min(1.0);
         let (sin, cos) = angle.sin_cos();
         let scroll = [-hull_pos[0] * zoom, -hull_pos[1] * zoom];
-        let rs = [cos * scroll[0] - sin * scroll[1], sin * scroll[0] + cos * scroll[1]];
-        Camera { zoom, sin, cos, trans: [WINDOW_W as f64 / 2.0 + rs[0], WINDOW_H as f64 / 4.0 + rs[1]] }
+        let rs = [
+            cos * scroll[0] - sin * scroll[1],
+            sin * scroll[0] + cos * scroll[1],
+        ];
+        Camera {
+            zoom,
+            sin,
+            cos,
+            trans: [WINDOW_W as f64 / 2.0 + rs[0], WINDOW_H as f64 / 4.0 + rs[1]],
+        }
     }
 
     /// Window coordinates truncated toward zero (what pygame hands to SDL).
     fn apply(&self, p: Vec2) -> (i32, i32) {
-        let r = [self.cos * p[0] - self.sin * p[1], self.sin * p[0] + self.cos * p[1]];
+        let r = [
+            self.cos * p[0] - self.sin * p[1],
+            self.sin * p[0] + self.cos * p[1],
+        ];
         let x = r[0] * self.zoom + self.trans[0];
         let y = r[1] * self.zoom + self.trans[1];
-        (x.clamp(-32768.0, 32767.0) as i32, y.clamp(-32768.0, 32767.0) as i32)
+        (
+            x.clamp(-32768.0, 32767.0) as i32,
+            y.clamp(-32768.0, 32767.0) as i32,
+        )
     }
 }
 
@@ -147,7 +183,15 @@ pub struct Scratch {
     ys: Vec<i32>,
 }
 
-fn draw_world(r: &mut Raster, cam: &Camera, pts: &[Vec2], rule: FillRule, colour: u8, cull: bool, s: &mut Scratch) {
+fn draw_world(
+    r: &mut Raster,
+    cam: &Camera,
+    pts: &[Vec2],
+    rule: FillRule,
+    colour: u8,
+    cull: bool,
+    s: &mut Scratch,
+) {
     s.xs.clear();
     s.ys.clear();
     for &p in pts {
@@ -157,8 +201,14 @@ fn draw_world(r: &mut Raster, cam: &Camera, pts: &[Vec2], rule: FillRule, colour
     }
     if cull {
         // Entirely off-screen polygons draw nothing; skip them early.
-        let (minx, maxx) = (s.xs.iter().min().copied().unwrap_or(0), s.xs.iter().max().copied().unwrap_or(0));
-        let (miny, maxy) = (s.ys.iter().min().copied().unwrap_or(0), s.ys.iter().max().copied().unwrap_or(0));
+        let (minx, maxx) = (
+            s.xs.iter().min().copied().unwrap_or(0),
+            s.xs.iter().max().copied().unwrap_or(0),
+        );
+        let (miny, maxy) = (
+            s.ys.iter().min().copied().unwrap_or(0),
+            s.ys.iter().max().copied().unwrap_or(0),
+        );
         if maxx < 0 || minx >= WINDOW_W || maxy < WINDOW_H - BAR_TOP || miny >= WINDOW_H {
             return;
         }
@@ -172,13 +222,26 @@ pub fn draw(r: &mut Raster, scene: &Scene<'_>, s: &mut Scratch) {
     let cam = Camera::new(scene.hull_pos, scene.hull_angle, scene.t);
     let bg = r.colour(scene.bg);
     let pf = PLAYFIELD;
-    draw_world(r, &cam, &[[pf, pf], [pf, -pf], [-pf, -pf], [-pf, pf]], FillRule::Gfx, bg, false, s);
+    draw_world(
+        r,
+        &cam,
+        &[[pf, pf], [pf, -pf], [-pf, -pf], [-pf, pf]],
+        FillRule::Gfx,
+        bg,
+        false,
+        s,
+    );
     let grass = r.colour(scene.grass);
     let g = GRASS_DIM;
     for gx in (-20..20).step_by(2) {
         for gy in (-20..20).step_by(2) {
             let (x, y) = (gx as f64, gy as f64);
-            let quad = [[g * x + g, g * y], [g * x, g * y], [g * x, g * y + g], [g * x + g, g * y + g]];
+            let quad = [
+                [g * x + g, g * y],
+                [g * x, g * y],
+                [g * x, g * y + g],
+                [g * x + g, g * y + g],
+            ];
             draw_world(r, &cam, &quad, FillRule::Gfx, grass, true, s);
         }
     }
@@ -206,10 +269,17 @@ fn draw_indicators(r: &mut Raster, ind: &Indicators, score: f64) {
     let hh = h / 40.0;
     let black = r.colour([0, 0, 0]);
     r.fill_rows(BAR_TOP, WINDOW_H, black);
-    let mut vertical = |r: &mut Raster, place: f64, val: f64, raw: f64, colour: Rgb| {
+    let vertical = |r: &mut Raster, place: f64, val: f64, raw: f64, colour: Rgb| {
         if raw.abs() > 1e-4 {
             let c = r.colour(colour);
-            rect(r, place * s, h - (hh + hh * val), (place + 1.0) * s, h - hh, c);
+            rect(
+                r,
+                place * s,
+                h - (hh + hh * val),
+                (place + 1.0) * s,
+                h - hh,
+                c,
+            );
         }
     };
     vertical(r, 5.0, 0.02 * ind.speed, ind.speed, [255, 255, 255]);
@@ -220,7 +290,14 @@ fn draw_indicators(r: &mut Raster, ind: &Indicators, score: f64) {
     let horizontal = |r: &mut Raster, place: f64, val: f64, raw: f64, colour: Rgb| {
         if raw.abs() > 1e-4 {
             let c = r.colour(colour);
-            rect(r, place * s, h - 4.0 * hh, (place + val) * s, h - 2.0 * hh, c);
+            rect(
+                r,
+                place * s,
+                h - 4.0 * hh,
+                (place + val) * s,
+                h - 2.0 * hh,
+                c,
+            );
         }
     };
     horizontal(r, 20.0, -10.0 * ind.joint0, ind.joint0, [0, 255, 0]);
@@ -228,6 +305,13 @@ fn draw_indicators(r: &mut Raster, ind: &Indicators, score: f64) {
     let white = r.colour([255, 255, 255]);
     let text = format!("{score:04.0}");
     for [x0, y0, x1, y1] in text_rects(&text, 60, (h - h * 2.5 / 40.0) as i32) {
-        r.fill_polygon(&[x0, x1, x1, x0], &[y0, y0, y1, y1], FillRule::Draw, false, WINDOW_H, white);
+        r.fill_polygon(
+            &[x0, x1, x1, x0],
+            &[y0, y0, y1, y1],
+            FillRule::Draw,
+            false,
+            WINDOW_H,
+            white,
+        );
     }
 }

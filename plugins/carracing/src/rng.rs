@@ -29,7 +29,9 @@ pub fn seed_sequence_state(seed: u64) -> [u64; 4] {
         v ^ (v >> 16)
     };
     let mix = |x: u32, y: u32| -> u32 {
-        let r = MIX_MULT_L.wrapping_mul(x).wrapping_sub(MIX_MULT_R.wrapping_mul(y));
+        let r = MIX_MULT_L
+            .wrapping_mul(x)
+            .wrapping_sub(MIX_MULT_R.wrapping_mul(y));
         r ^ (r >> 16)
     };
     let mut pool = [0u32; POOL_SIZE];
@@ -78,7 +80,10 @@ impl NumpyRng {
         let s = seed_sequence_state(seed);
         let init_state = (s[0] as u128) << 64 | s[1] as u128;
         let init_seq = (s[2] as u128) << 64 | s[3] as u128;
-        let mut rng = NumpyRng { state: 0, inc: init_seq << 1 | 1 };
+        let mut rng = NumpyRng {
+            state: 0,
+            inc: init_seq << 1 | 1,
+        };
         rng.advance();
         rng.state = rng.state.wrapping_add(init_state);
         rng.advance();

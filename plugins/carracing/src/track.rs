@@ -107,9 +107,17 @@ impl Track {
         let mut out = Vec::with_capacity(self.tiles.len() + self.kerbs.len());
         let mut k = 0;
         for (i, quad) in self.tiles.iter().enumerate() {
-            out.push(DrawPoly { quad: *quad, kind: PolyKind::Tile(i) });
+            out.push(DrawPoly {
+                quad: *quad,
+                kind: PolyKind::Tile(i),
+            });
             while k < self.kerbs.len() && self.kerbs[k].tile == i {
-                out.push(DrawPoly { quad: self.kerbs[k].quad, kind: PolyKind::Kerb { white: self.kerbs[k].white } });
+                out.push(DrawPoly {
+                    quad: self.kerbs[k].quad,
+                    kind: PolyKind::Kerb {
+                        white: self.kerbs[k].white,
+                    },
+                });
                 k += 1;
             }
         }
@@ -153,29 +161,24 @@ impl Track {
                 visited_other_side = true;
                 alpha += 2.0 * PI;
             }
-            let (dest_x, dest_y);
             loop {
                 let mut failed = true;
-                let mut found = (0.0, 0.0);
                 loop {
-                    let (dest_alpha, dx, dy) = checkpoints[dest_i % CHECKPOINTS];
-                    found = (dx, dy);
-                    if alpha <= dest_alpha {
+                    if alpha <= checkpoints[dest_i % CHECKPOINTS].0 {
                         failed = false;
                         break;
                     }
                     dest_i += 1;
-                    if dest_i % CHECKPOINTS == 0 {
+                    if dest_i.is_multiple_of(CHECKPOINTS) {
                         break;
                     }
                 }
                 if !failed {
-                    dest_x = found.0;
-                    dest_y = found.1;
                     break;
                 }
                 alpha -= 2.0 * PI;
             }
+            let (_, dest_x, dest_y) = checkpoints[dest_i % CHECKPOINTS];
             let r1x = beta.cos();
             let r1y = beta.sin();
             let p1x = -r1y;
@@ -199,7 +202,12 @@ impl Track {
             }
             x += p1x * TRACK_DETAIL_STEP;
             y += p1y * TRACK_DETAIL_STEP;
-            track.push(TrackPoint { alpha, beta: prev_beta * 0.5 + beta * 0.5, x, y });
+            track.push(TrackPoint {
+                alpha,
+                beta: prev_beta * 0.5 + beta * 0.5,
+                x,
+                y,
+            });
             if laps > 4 {
                 break;
             }
@@ -277,14 +285,35 @@ impl Track {
             tiles.push([road1_l, road1_r, road2_r, road2_l]);
             if border[i] {
                 let side = sign(p2.beta - p1.beta);
-                let b1_l = [p1.x + side * TRACK_WIDTH * c1, p1.y + side * TRACK_WIDTH * s1];
-                let b1_r = [p1.x + side * (TRACK_WIDTH + BORDER) * c1, p1.y + side * (TRACK_WIDTH + BORDER) * s1];
-                let b2_l = [p2.x + side * TRACK_WIDTH * c2, p2.y + side * TRACK_WIDTH * s2];
-                let b2_r = [p2.x + side * (TRACK_WIDTH + BORDER) * c2, p2.y + side * (TRACK_WIDTH + BORDER) * s2];
-                kerbs.push(Kerb { tile: i, quad: [b1_l, b1_r, b2_r, b2_l], white: i % 2 == 0 });
+                let b1_l = [
+                    p1.x + side * TRACK_WIDTH * c1,
+                    p1.y + side * TRACK_WIDTH * s1,
+                ];
+                let b1_r = [
+                    p1.x + side * (TRACK_WIDTH + BORDER) * c1,
+                    p1.y + side * (TRACK_WIDTH + BORDER) * s1,
+                ];
+                let b2_l = [
+                    p2.x + side * TRACK_WIDTH * c2,
+                    p2.y + side * TRACK_WIDTH * s2,
+                ];
+                let b2_r = [
+                    p2.x + side * (TRACK_WIDTH + BORDER) * c2,
+                    p2.y + side * (TRACK_WIDTH + BORDER) * s2,
+                ];
+                kerbs.push(Kerb {
+                    tile: i,
+                    quad: [b1_l, b1_r, b2_r, b2_l],
+                    white: i % 2 == 0,
+                });
             }
         }
-        Some(Track { points: track, tiles, kerbs, attempts: 1 })
+        Some(Track {
+            points: track,
+            tiles,
+            kerbs,
+            attempts: 1,
+        })
     }
 }
 

@@ -36,23 +36,65 @@ fn full_gas(car: &mut Car, limits: [f64; 4]) -> (Vec<f64>, f64) {
 }
 
 fn close(got: f64, want: f64, rel: f64, what: &str) {
-    assert!((got - want).abs() <= rel * want.abs().max(1e-9), "{what}: got {got}, Gymnasium {want} (tolerance {rel})");
+    assert!(
+        (got - want).abs() <= rel * want.abs().max(1e-9),
+        "{what}: got {got}, Gymnasium {want} (tolerance {rel})"
+    );
 }
 
 fn straight(limits: [f64; 4], r: &Value) {
     let mut car = Car::at_rest(0.0, 0.0, 0.0);
     let (sp, d) = full_gas(&mut car, limits);
     // Speeds within 1e-4 relative: the reduced model is exact on straight runs.
-    close(sp[49], r["speed_1s"].as_f64().unwrap(), 1e-4, "speed after 1 s");
-    close(sp[99], r["speed_2s"].as_f64().unwrap(), 1e-4, "speed after 2 s");
-    close(sp[249], r["speed_5s"].as_f64().unwrap(), 1e-4, "speed after 5 s");
-    close(d, r["distance_5s_m"].as_f64().unwrap(), 1e-4, "distance in 5 s");
+    close(
+        sp[49],
+        r["speed_1s"].as_f64().unwrap(),
+        1e-4,
+        "speed after 1 s",
+    );
+    close(
+        sp[99],
+        r["speed_2s"].as_f64().unwrap(),
+        1e-4,
+        "speed after 2 s",
+    );
+    close(
+        sp[249],
+        r["speed_5s"].as_f64().unwrap(),
+        1e-4,
+        "speed after 5 s",
+    );
+    close(
+        d,
+        r["distance_5s_m"].as_f64().unwrap(),
+        1e-4,
+        "distance in 5 s",
+    );
     for (k, v) in r["speeds_steps_1_5"].as_array().unwrap().iter().enumerate() {
-        close(sp[k], v.as_f64().unwrap(), 1e-4, &format!("speed after step {}", k + 1));
+        close(
+            sp[k],
+            v.as_f64().unwrap(),
+            1e-4,
+            &format!("speed after step {}", k + 1),
+        );
     }
-    let t999 = sp.iter().position(|&s| s >= 99.9).map(|i| (i + 1) as f64 / 50.0).unwrap();
-    close(t999, r["time_to_99.9mps_s"].as_f64().unwrap(), 1e-9, "time to 99.9 m/s");
-    close(car.wheels[2].omega, r["rear_wheel_omega_5s"].as_f64().unwrap(), 1e-3, "rear wheel spin after 5 s");
+    let t999 = sp
+        .iter()
+        .position(|&s| s >= 99.9)
+        .map(|i| (i + 1) as f64 / 50.0)
+        .unwrap();
+    close(
+        t999,
+        r["time_to_99.9mps_s"].as_f64().unwrap(),
+        1e-9,
+        "time to 99.9 m/s",
+    );
+    close(
+        car.wheels[2].omega,
+        r["rear_wheel_omega_5s"].as_f64().unwrap(),
+        1e-3,
+        "rear wheel spin after 5 s",
+    );
 }
 
 #[test]
@@ -65,7 +107,10 @@ fn full_gas_on_road_and_grass() {
 #[test]
 fn braking_from_top_speed() {
     let m = common::metrics();
-    for (limits, key) in [(ROAD, "brake_from_top_speed_standalone_road"), (GRASS, "brake_from_top_speed_standalone_grass")] {
+    for (limits, key) in [
+        (ROAD, "brake_from_top_speed_standalone_road"),
+        (GRASS, "brake_from_top_speed_standalone_grass"),
+    ] {
         for r in m[key].as_array().unwrap() {
             let brake = r["brake"].as_f64().unwrap();
             let mut car = Car::at_rest(0.0, 0.0, 0.0);
@@ -82,8 +127,18 @@ fn braking_from_top_speed() {
                     break;
                 }
             }
-            close(steps as f64 / 50.0, r["time_to_0.1mps_s"].as_f64().unwrap(), 1e-9, &format!("{key} {brake}: stop time"));
-            close(d, r["distance_m"].as_f64().unwrap(), 1e-3, &format!("{key} {brake}: stop distance"));
+            close(
+                steps as f64 / 50.0,
+                r["time_to_0.1mps_s"].as_f64().unwrap(),
+                1e-9,
+                &format!("{key} {brake}: stop time"),
+            );
+            close(
+                d,
+                r["distance_m"].as_f64().unwrap(),
+                1e-3,
+                &format!("{key} {brake}: stop distance"),
+            );
         }
     }
 }
@@ -100,7 +155,12 @@ fn turning_runs() {
     }
     let g = &cmp["gentle_left0.3_gas0.1_road"];
     for (k, key) in [(49, "1s"), (99, "2s"), (249, "5s")] {
-        close(sp[k], g[key]["speed_box2d"].as_f64().unwrap(), 0.01, &format!("gentle turn speed {key}"));
+        close(
+            sp[k],
+            g[key]["speed_box2d"].as_f64().unwrap(),
+            0.01,
+            &format!("gentle turn speed {key}"),
+        );
     }
     // Full left lock, gas 0.2 (a spin: chaotic after ~2 s). Speeds after 1 and 2 s within 1 %,
     // then the steady state's character: joint angle at the overshoot plateau, path radius and
@@ -114,16 +174,45 @@ fn turning_runs() {
         om.push(car.ang_vel);
     }
     let t = &cmp["full_left_gas0.2_road"];
-    close(sp[49], t["1s"]["speed_box2d"].as_f64().unwrap(), 0.01, "full lock speed 1 s");
-    close(sp[99], t["2s"]["speed_box2d"].as_f64().unwrap(), 0.01, "full lock speed 2 s");
+    close(
+        sp[49],
+        t["1s"]["speed_box2d"].as_f64().unwrap(),
+        0.01,
+        "full lock speed 1 s",
+    );
+    close(
+        sp[99],
+        t["2s"]["speed_box2d"].as_f64().unwrap(),
+        0.01,
+        "full lock speed 2 s",
+    );
     let r = &common::metrics()["full_left_gas0.2_standalone_road"];
-    close(car.wheels[0].joint_angle, r["front_joint_angle_5s"].as_f64().unwrap(), 0.02, "front joint angle");
-    let v_over_w: f64 = (125..250).map(|k| sp[k] / om[k].abs().max(1e-9)).sum::<f64>() / 125.0;
-    close(v_over_w, r["v_over_yawrate_last2.5s_m"].as_f64().unwrap(), 0.15, "v / yaw rate");
-    close(fit_circle(&pts[125..]), r["path_radius_fit_last2.5s_m"].as_f64().unwrap(), 0.15, "path radius");
+    close(
+        car.wheels[0].joint_angle,
+        r["front_joint_angle_5s"].as_f64().unwrap(),
+        0.02,
+        "front joint angle",
+    );
+    let v_over_w: f64 = (125..250)
+        .map(|k| sp[k] / om[k].abs().max(1e-9))
+        .sum::<f64>()
+        / 125.0;
+    close(
+        v_over_w,
+        r["v_over_yawrate_last2.5s_m"].as_f64().unwrap(),
+        0.15,
+        "v / yaw rate",
+    );
+    close(
+        fit_circle(&pts[125..]),
+        r["path_radius_fit_last2.5s_m"].as_f64().unwrap(),
+        0.15,
+        "path radius",
+    );
 }
 
 /// Radius of the least-squares circle through `pts` (Kåsa fit).
+#[allow(clippy::needless_range_loop)]
 fn fit_circle(pts: &[[f64; 2]]) -> f64 {
     // Solve [2x 2y 1]·(cx, cy, c) = x² + y² in the least-squares sense (normal equations).
     let mut a = [[0f64; 3]; 3];
@@ -164,11 +253,21 @@ fn reset_facts_of_seed0() {
     let mut env = CarRacing::new(CarRacingConfig::default()).unwrap();
     env.reset_no_obs(Some(0));
     assert_eq!(env.track().len() as u64, r["tiles"].as_u64().unwrap());
-    assert_eq!(env.tiles_visited() as u64, r["tiles_visited_after_reset"].as_u64().unwrap());
+    assert_eq!(
+        env.tiles_visited() as u64,
+        r["tiles_visited_after_reset"].as_u64().unwrap()
+    );
     let d = env.car().angle - env.track().points[0].beta;
-    assert!((d - r["hull_angle_minus_track_beta"].as_f64().unwrap()).abs() < 1.3e-3, "hull angle − β = {d}");
+    assert!(
+        (d - r["hull_angle_minus_track_beta"].as_f64().unwrap()).abs() < 1.3e-3,
+        "hull angle − β = {d}"
+    );
     let o = env.step_controls([0.0, 0.0, 0.0]);
-    assert!((o.reward - r["first_step_reward"].as_f64().unwrap()).abs() < 1e-6, "first reward {}", o.reward);
+    assert!(
+        (o.reward - r["first_step_reward"].as_f64().unwrap()).abs() < 1e-6,
+        "first reward {}",
+        o.reward
+    );
 }
 
 #[test]
@@ -203,10 +302,29 @@ fn full_gas_from_the_seed0_start() {
         sp.push(env.car().speed());
         assert!(!o.terminated && !o.truncated);
     }
-    println!("speeds {} {} {} dist {d} tiles {} return {ret}", sp[49], sp[99], sp[249], env.tiles_visited());
-    close(sp[49], r["speed_1s"].as_f64().unwrap(), 0.01, "speed after 1 s");
-    close(sp[99], r["speed_2s"].as_f64().unwrap(), 0.01, "speed after 2 s");
-    assert_eq!(env.tiles_visited() as u64, r["tiles_visited"].as_u64().unwrap());
+    println!(
+        "speeds {} {} {} dist {d} tiles {} return {ret}",
+        sp[49],
+        sp[99],
+        sp[249],
+        env.tiles_visited()
+    );
+    close(
+        sp[49],
+        r["speed_1s"].as_f64().unwrap(),
+        0.01,
+        "speed after 1 s",
+    );
+    close(
+        sp[99],
+        r["speed_2s"].as_f64().unwrap(),
+        0.01,
+        "speed after 2 s",
+    );
+    assert_eq!(
+        env.tiles_visited() as u64,
+        r["tiles_visited"].as_u64().unwrap()
+    );
     close(ret, r["return"].as_f64().unwrap(), 0.01, "return");
     close(d, r["distance_m"].as_f64().unwrap(), 0.01, "distance");
 }

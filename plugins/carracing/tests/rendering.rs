@@ -14,7 +14,11 @@ fn pt(v: &Value) -> [f64; 2] {
 }
 
 fn rgb(v: &Value) -> [u8; 3] {
-    [v[0].as_u64().unwrap() as u8, v[1].as_u64().unwrap() as u8, v[2].as_u64().unwrap() as u8]
+    [
+        v[0].as_u64().unwrap() as u8,
+        v[1].as_u64().unwrap() as u8,
+        v[2].as_u64().unwrap() as u8,
+    ]
 }
 
 /// Draws exported frame `k` of the seed-0 scene.
@@ -34,7 +38,10 @@ fn draw_scene_frame(scene: &Value, k: usize, ss: usize) -> Vec<u8> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|p| WorldPoly { pts: p["pts"].as_array().unwrap().iter().map(pt).collect(), colour: rgb(&p["color"]) })
+        .map(|p| WorldPoly {
+            pts: p["pts"].as_array().unwrap().iter().map(pt).collect(),
+            colour: rgb(&p["color"]),
+        })
         .collect();
     let omega = f["omega"].as_array().unwrap();
     let s = Scene {
@@ -96,7 +103,10 @@ fn env_frames_match_gymnasium() {
         } else {
             [0.0, 0.0, 0.5]
         };
-        last = env.step(&rlrt_core::Action::Continuous(a.to_vec())).unwrap().obs;
+        last = env
+            .step(&rlrt_core::Action::Continuous(a.to_vec()))
+            .unwrap()
+            .obs;
     }
     let m = common::metrics();
     let r = &m["reference_images"];
@@ -113,10 +123,15 @@ fn env_frames_match_gymnasium() {
     // The 15 steps of hard steering at 25-33 m/s are where the rigid-car model departs from
     // Box2D's jointed wheels (speed 0.9 % low at step 40; reduced_model.py shows the same
     // 0.019 rad and 8 cm): pose tolerances 0.1 m and 0.025 rad.
-    let dx = ((env.car().pos[0] - h[0].as_f64().unwrap()).powi(2) + (env.car().pos[1] - h[1].as_f64().unwrap()).powi(2)).sqrt();
+    let dx = ((env.car().pos[0] - h[0].as_f64().unwrap()).powi(2)
+        + (env.car().pos[1] - h[1].as_f64().unwrap()).powi(2))
+    .sqrt();
     assert!(dx < 0.1, "hull position off by {dx} m");
     assert!((env.car().angle - h[2].as_f64().unwrap()).abs() < 0.025);
-    assert_eq!(env.tiles_visited() as u64, r["tiles_visited"].as_u64().unwrap());
+    assert_eq!(
+        env.tiles_visited() as u64,
+        r["tiles_visited"].as_u64().unwrap()
+    );
     let want = common::frame("obs_step50_seed0.rgb");
     if let Ok(dir) = std::env::var("CARRACING_DUMP") {
         std::fs::write(format!("{dir}/step50.rgb"), last.as_u8().unwrap()).unwrap();

@@ -11,7 +11,8 @@ pub fn dir() -> PathBuf {
 
 /// A JSON fixture.
 pub fn json(name: &str) -> Value {
-    let text = std::fs::read_to_string(dir().join(name)).unwrap_or_else(|e| panic!("fixture {name}: {e}"));
+    let text =
+        std::fs::read_to_string(dir().join(name)).unwrap_or_else(|e| panic!("fixture {name}: {e}"));
     serde_json::from_str(&text).unwrap()
 }
 
@@ -29,7 +30,12 @@ pub fn metrics() -> Value {
 
 /// Per-channel mean absolute difference over rows `rows` and all columns, and the fraction of
 /// channel values within 3 levels.
-pub fn frame_diff(a: &[u8], b: &[u8], rows: std::ops::Range<usize>, skip: &dyn Fn(usize, usize) -> bool) -> (f64, f64) {
+pub fn frame_diff(
+    a: &[u8],
+    b: &[u8],
+    rows: std::ops::Range<usize>,
+    skip: &dyn Fn(usize, usize) -> bool,
+) -> (f64, f64) {
     let (mut sum, mut n, mut close) = (0u64, 0u64, 0u64);
     for r in rows {
         for c in 0..96 {
