@@ -8,6 +8,7 @@
 //! - [`nets`]: [`QNetwork`] (Nature CNN or MLP) and [`Vae`] (World Models).
 //! - [`optim`]: [`Adam`], gradient-norm clipping; [`dqn`]: the DQN update; [`checkpoint`].
 //! - [`ActSnapshot`]: fast batch-1 greedy actions from a frozen copy of a Q-network.
+//! - [`bench`]: the `nn` benchmark (Rust and, when available, PyTorch).
 //!
 //! Parameters ([`Param`]) are plain buffers outside dfdx; a taped forward records a backward op
 //! that adds into their gradients, so a loss built from dfdx ops on the network output trains them.
@@ -23,8 +24,12 @@ pub mod optim;
 pub mod param;
 pub mod threads;
 
+pub use checkpoint::Tensors;
 pub use dfdx;
+pub use dqn::{DqnBatch, DqnConfig, DqnLearner, DqnStepStats};
 pub use float::Float;
 pub use kernels::activation::Activation;
 pub use layers::{Conv2d, ConvTranspose2d, Layer, Linear, Sequential};
+pub use nets::{ActSnapshot, QNetSpec, QNetwork, Vae, VaeLoss};
+pub use optim::{Adam, AdamConfig};
 pub use param::Param;

@@ -103,6 +103,16 @@ impl<E: Float> Param<E> {
         self.grad.clone()
     }
 
+    /// A copy sharing the value, with an empty gradient buffer (for inference only).
+    pub(crate) fn frozen_copy(&self) -> Param<E> {
+        Param {
+            name: self.name.clone(),
+            shape: self.shape.clone(),
+            value: self.value.clone(),
+            grad: Arc::new(Mutex::new(Vec::new())),
+        }
+    }
+
     /// Sets the gradient to zero.
     pub fn zero_grad(&self) {
         self.grad().fill(E::ZERO);

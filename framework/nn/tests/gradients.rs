@@ -53,14 +53,14 @@ fn check<M>(
             analytic.iter().any(|g| *g != 0.0),
             "parameter {pi} got no gradient"
         );
-        for j in 0..len {
+        for (j, &expected) in analytic.iter().enumerate().take(len) {
             let orig = params(model)[pi].value()[j];
             params(model)[pi].value_mut()[j] = orig + STEP;
             let lp = loss(model, x);
             params(model)[pi].value_mut()[j] = orig - STEP;
             let lm = loss(model, x);
             params(model)[pi].value_mut()[j] = orig;
-            worst = worst.max(rel_err((lp - lm) / (2.0 * STEP), analytic[j]));
+            worst = worst.max(rel_err((lp - lm) / (2.0 * STEP), expected));
         }
     }
     worst

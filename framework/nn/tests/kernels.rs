@@ -9,7 +9,9 @@ use rlrt_nn::kernels::linear::linear_forward;
 use rlrt_nn::Activation;
 
 /// (channels, height, width, out_channels, kernel, stride, padding, batch)
-const GEOMETRIES: &[(usize, usize, usize, usize, usize, usize, usize, usize)] = &[
+type Geometry = (usize, usize, usize, usize, usize, usize, usize, usize);
+
+const GEOMETRIES: &[Geometry] = &[
     (3, 7, 9, 5, 3, 1, 0, 3),
     (2, 8, 8, 4, 4, 2, 1, 5),
     (4, 11, 6, 3, 5, 3, 2, 2),
@@ -85,7 +87,7 @@ fn linear_matches_direct_product_and_fused_relu() {
                 expected[i * out + o] = z.max(0.0);
             }
         }
-        assert!(expected.iter().any(|v| *v == 0.0) && expected.iter().any(|v| *v > 0.0));
+        assert!(expected.contains(&0.0) && expected.iter().any(|v| *v > 0.0));
         let err = max_rel_err(&y, &expected, 1e-6);
         assert!(err < 1e-10, "linear {n}x{inp}->{out}: max rel err {err}");
     }

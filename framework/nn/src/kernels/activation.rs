@@ -20,7 +20,7 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => y.iter_mut().for_each(|v| {
-                if !(*v > E::ZERO) {
+                if *v < E::ZERO {
                     *v = E::ZERO
                 }
             }),
@@ -35,7 +35,7 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| {
-                if !(v > E::ZERO) {
+                if v <= E::ZERO {
                     *d = E::ZERO
                 }
             }),

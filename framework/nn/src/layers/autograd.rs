@@ -53,3 +53,32 @@ where
     }
     out.put_tape(tape)
 }
+
+/// Starts a fresh tape at an op whose input is plain data (no gradient wanted for it): wraps `y`
+/// (of shape `out_shape`) in a tensor that carries a new tape with `backward`, which receives the
+/// output gradient.
+pub(crate) fn leaf<O, E, B>(
+    out_shape: O,
+    y: Vec<E>,
+    backward: B,
+) -> Tensor<O, E, Cpu, OwnedTape<E, Cpu>>
+where
+    O: Shape,
+    E: Float,
+    B: 'static + FnOnce(Vec<E>),
+{
+    assert_eq!(
+        y.len(),
+        out_shape.num_elements(),
+        "op produced the wrong number of elements"
+    );
+    let out = Cpu::default().tensor_from_vec(y, out_shape);
+    let (out, mut tape) = out.leaky_traced().split_tape();
+    let out_ghost = out.ghost();
+    tape.add_backward_op(move |grads| {
+        let dy: Vec<E> = grads.get_or_alloc_mut(&out_ghost)?.to_vec();
+        backward(dy);
+        Ok(())
+    });
+    out.put_tape(tape)
+}

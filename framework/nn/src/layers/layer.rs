@@ -191,6 +191,16 @@ impl<E: Float> Layer<E> {
         [&mut self.weight, &mut self.bias]
     }
 
+    /// A copy sharing the weights, without gradient buffers (for inference only).
+    pub(crate) fn frozen_copy(&self) -> Layer<E> {
+        Layer {
+            op: self.op,
+            act: self.act,
+            weight: self.weight.frozen_copy(),
+            bias: self.bias.frozen_copy(),
+        }
+    }
+
     /// Prepends `prefix.` to the parameter names.
     pub(crate) fn prefix_names(&mut self, prefix: &str) {
         self.weight.prefix_name(prefix);

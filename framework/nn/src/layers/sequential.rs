@@ -68,6 +68,13 @@ impl<E: Float> Sequential<E> {
         self.params().iter().for_each(|p| p.zero_grad());
     }
 
+    /// A copy for inference only: shares the weight buffers, has no gradient buffers.
+    pub(crate) fn frozen_copy(&self) -> Sequential<E> {
+        Sequential {
+            layers: self.layers.iter().map(|l| l.frozen_copy()).collect(),
+        }
+    }
+
     /// Prepends `prefix.` to every parameter name.
     pub fn prefix_names(&mut self, prefix: &str) {
         self.layers.iter_mut().for_each(|l| l.prefix_names(prefix));
@@ -99,30 +106,56 @@ impl<E: Float> Sequential<E> {
             if !taped {
                 return (self.predict(&xs), None);
             }
-            let mut acts = vec![xs];
-            for layer in &self.layers {
-                let y = layer.forward_buf(&acts[acts.len() - 1]);
-                acts.push(y);
-            }
-            let out = acts[acts.len() - 1].clone();
-            let handles: Vec<_> = self.layers.iter().map(|l| l.backward_handle()).collect();
-            let backward = move |dy: Vec<E>| {
-                let mut dy = Some(dy);
-                for (i, handle) in handles.iter().enumerate().rev() {
-                    let needs_dx = i > 0 || input_grad;
-                    dy = handle.backward(
-                        &acts[i],
-                        &acts[i + 1],
-                        dy.take().expect("gradient"),
-                        needs_dx,
-                    );
-                    if dy.is_none() {
-                        break;
-                    }
-                }
-                dy
-            };
+            let (out, backward) = self.traced_forward(xs, input_grad);
             (out, Some(backward))
         })
+    }
+
+    /// The output for a batch of plain data `x` (`N · in_len` elements, moved in: no copy) as
+    /// the start of a new dfdx tape; its backward pass accumulates the parameter gradients.
+    pub fn forward_data(&self, x: Vec<E>) -> Tensor<(usize, usize), E, Cpu, OwnedTape<E, Cpu>> {
+        let n = x.len() / self.in_len();
+        assert_eq!(
+            x.len(),
+            n * self.in_len(),
+            "Sequential: input length is not a multiple of in_len"
+        );
+        let (out, backward) = self.traced_forward(x, false);
+        autograd::leaf((n, self.out_len()), out, move |dy| {
+            backward(dy);
+        })
+    }
+
+    /// Runs the layers keeping every activation; returns the output and the backward function
+    /// (output gradient → input gradient, if `input_grad`).
+    fn traced_forward(
+        &self,
+        x: Vec<E>,
+        input_grad: bool,
+    ) -> (Vec<E>, impl FnOnce(Vec<E>) -> Option<Vec<E>> + 'static) {
+        let mut acts = vec![x];
+        for layer in &self.layers {
+            let y = layer.forward_buf(&acts[acts.len() - 1]);
+            acts.push(y);
+        }
+        let out = acts[acts.len() - 1].clone();
+        let handles: Vec<_> = self.layers.iter().map(|l| l.backward_handle()).collect();
+        let backward = move |dy: Vec<E>| {
+            let mut dy = Some(dy);
+            for (i, handle) in handles.iter().enumerate().rev() {
+                let needs_dx = i > 0 || input_grad;
+                dy = handle.backward(
+                    &acts[i],
+                    &acts[i + 1],
+                    dy.take().expect("gradient"),
+                    needs_dx,
+                );
+                if dy.is_none() {
+                    break;
+                }
+            }
+            dy
+        };
+        (out, backward)
     }
 }

@@ -1,0 +1,154 @@
+//! Adam (Kingma & Ba 2015) as in `torch.optim.Adam`, over [`Param`]s, with its moments exposed
+//! so a checkpoint can store them and a resumed run continues bit for bit.
+
+use super::for_chunks;
+use crate::checkpoint::Tensors;
+use crate::param::Param;
+
+/// Adam's hyper-parameters (PyTorch's defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamConfig {
+    /// Learning rate.
+    pub lr: f32,
+    /// Decay of the first moment.
+    pub beta1: f32,
+    /// Decay of the second moment.
+    pub beta2: f32,
+    /// Added to the denominator.
+    pub eps: f32,
+}
+
+impl Default for AdamConfig {
+    fn default() -> AdamConfig {
+        AdamConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+}
+
+/// Adam's state: the step count and, per parameter (by name), the two moment estimates.
+#[derive(Debug, Clone)]
+pub struct Adam {
+    /// Hyper-parameters (may be changed between steps).
+    pub cfg: AdamConfig,
+    step: u64,
+    names: Vec<String>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+}
+
+impl Adam {
+    /// A fresh optimiser (moments are allocated on the first step).
+    pub fn new(cfg: AdamConfig) -> Adam {
+        Adam {
+            cfg,
+            step: 0,
+            names: Vec::new(),
+            m: Vec::new(),
+            v: Vec::new(),
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// One update of every parameter from its accumulated gradient (gradients are left as they
+    /// are: zero them before the next backward pass). The parameter list must be the same, in the
+    /// same order, at every step.
+    pub fn step(&mut self, params: &mut [&mut Param<f32>]) {
+        if self.names.is_empty() {
+            self.names = params.iter().map(|p| p.name().to_string()).collect();
+            self.m = params.iter().map(|p| vec![0.0; p.len()]).collect();
+            self.v = self.m.clone();
+        }
+        assert_eq!(
+            self.names.len(),
+            params.len(),
+            "Adam: the parameter list changed"
+        );
+        self.step += 1;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.cfg;
+        let bias1 = 1.0 - (beta1 as f64).powi(self.step as i32);
+        let bias2 = 1.0 - (beta2 as f64).powi(self.step as i32);
+        let step_size = (lr as f64 / bias1) as f32;
+        let bias2_sqrt = bias2.sqrt() as f32;
+        for (i, p) in params.iter_mut().enumerate() {
+            assert_eq!(p.name(), self.names[i], "Adam: the parameter list changed");
+            let shared = p.shared_grad();
+            let grad = shared.lock().unwrap_or_else(|e| e.into_inner());
+            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+            for_chunks(m, [&grad], |m, [g]| {
+                m.iter_mut()
+                    .zip(g)
+                    .for_each(|(m, g)| *m = beta1 * *m + (1.0 - beta1) * g)
+            });
+            for_chunks(v, [&grad], |v, [g]| {
+                v.iter_mut()
+                    .zip(g)
+                    .for_each(|(v, g)| *v = beta2 * *v + (1.0 - beta2) * g * g)
+            });
+            for_chunks(p.value_mut(), [m, v], |w, [m, v]| {
+                for ((w, m), v) in w.iter_mut().zip(m).zip(v) {
+                    *w -= step_size * m / (v.sqrt() / bias2_sqrt + eps);
+                }
+            });
+        }
+    }
+
+    /// Writes the step count and the moments into `out` as `{prefix}.m.{param}`,
+    /// `{prefix}.v.{param}` and metadata `{prefix}.step`.
+    pub fn to_tensors(&self, prefix: &str, shapes: &[&Param<f32>], out: &mut Tensors) {
+        out.set_metadata(&format!("{prefix}.step"), &self.step.to_string());
+        for (i, name) in self.names.iter().enumerate() {
+            let shape = shapes
+                .iter()
+                .find(|p| p.name() == name)
+                .map(|p| p.shape().to_vec())
+                .unwrap_or_else(|| vec![self.m[i].len()]);
+            out.insert(&format!("{prefix}.m.{name}"), &shape, self.m[i].clone());
+            out.insert(&format!("{prefix}.v.{name}"), &shape, self.v[i].clone());
+        }
+    }
+
+    /// Restores the state written by [`Adam::to_tensors`] for the given parameters.
+    pub fn load_tensors(
+        &mut self,
+        prefix: &str,
+        params: &[&Param<f32>],
+        from: &Tensors,
+    ) -> anyhow::Result<()> {
+        let step: u64 = from
+            .metadata(&format!("{prefix}.step"))
+            .ok_or_else(|| anyhow::anyhow!("checkpoint has no {prefix}.step"))?
+            .parse()?;
+        self.step = step;
+        self.names = params.iter().map(|p| p.name().to_string()).collect();
+        self.m.clear();
+        self.v.clear();
+        if step == 0 {
+            self.names.clear();
+            return Ok(());
+        }
+        for p in params {
+            self.m.push(
+                from.get_like(&format!("{prefix}.m.{}", p.name()), p.shape())?
+                    .to_vec(),
+            );
+            self.v.push(
+                from.get_like(&format!("{prefix}.v.{}", p.name()), p.shape())?
+                    .to_vec(),
+            );
+        }
+        Ok(())
+    }
+}
