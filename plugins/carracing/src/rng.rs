@@ -72,6 +72,8 @@ pub fn seed_sequence_state(seed: u64) -> [u64; 4] {
 pub struct NumpyRng {
     state: u128,
     inc: u128,
+    /// numpy's PCG64 hands out 32-bit values in pairs from one 64-bit draw.
+    spare_u32: Option<u32>,
 }
 
 impl NumpyRng {
@@ -83,6 +85,7 @@ impl NumpyRng {
         let mut rng = NumpyRng {
             state: 0,
             inc: init_seq << 1 | 1,
+            spare_u32: None,
         };
         rng.advance();
         rng.state = rng.state.wrapping_add(init_state);
@@ -107,6 +110,41 @@ impl NumpyRng {
         (self.next_u64() >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
     }
 
+    /// A 32-bit value: the low half of a fresh 64-bit draw, then its high half (numpy's
+    /// buffered `next_uint32`).
+    pub fn next_u32(&mut self) -> u32 {
+        if let Some(v) = self.spare_u32.take() {
+            return v;
+        }
+        let v = self.next_u64();
+        self.spare_u32 = Some((v >> 32) as u32);
+        v as u32
+    }
+
+    /// `Generator.integers(n)` for `1 <= n <= 2³²` (Lemire's method on 32-bit draws, as numpy
+    /// does for ranges that fit 32 bits): what Gymnasium's `Discrete(n).sample()` returns.
+    pub fn integers(&mut self, n: u64) -> u64 {
+        assert!((1..=1 << 32).contains(&n), "integers: n = {n} out of the supported range");
+        let rng = (n - 1) as u32;
+        if rng == 0 {
+            return 0;
+        }
+        if rng == u32::MAX {
+            return self.next_u32() as u64;
+        }
+        let excl = rng + 1;
+        let mut m = self.next_u32() as u64 * excl as u64;
+        let mut leftover = m as u32;
+        if leftover < excl {
+            let threshold = (u32::MAX - rng) % excl;
+            while leftover < threshold {
+                m = self.next_u32() as u64 * excl as u64;
+                leftover = m as u32;
+            }
+        }
+        m >> 32
+    }
+
     /// `Generator.uniform(low, high)`: `low + (high - low) * next_double`.
     pub fn uniform(&mut self, low: f64, high: f64) -> f64 {
         low + (high - low) * self.next_f64()
@@ -129,5 +167,13 @@ mod tests {
         // A seed with two entropy words.
         let mut r = NumpyRng::new((1 << 40) + 5);
         assert_eq!(r.next_f64(), 0.004739459374490829);
+    }
+
+    #[test]
+    fn integers_match_numpy() {
+        // numpy 2.4: [int(np.random.default_rng(3).integers(5)) for _ in range(12)]
+        let mut r = NumpyRng::new(3);
+        let got: Vec<u64> = (0..12).map(|_| r.integers(5)).collect();
+        assert_eq!(got, [4, 0, 0, 1, 0, 4, 4, 2, 0, 0, 1, 2]);
     }
 }
