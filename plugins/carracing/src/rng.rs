@@ -124,7 +124,10 @@ impl NumpyRng {
     /// `Generator.integers(n)` for `1 <= n <= 2³²` (Lemire's method on 32-bit draws, as numpy
     /// does for ranges that fit 32 bits): what Gymnasium's `Discrete(n).sample()` returns.
     pub fn integers(&mut self, n: u64) -> u64 {
-        assert!((1..=1 << 32).contains(&n), "integers: n = {n} out of the supported range");
+        assert!(
+            (1..=1 << 32).contains(&n),
+            "integers: n = {n} out of the supported range"
+        );
         let rng = (n - 1) as u32;
         if rng == 0 {
             return 0;

@@ -14,8 +14,16 @@ fn box_sample(rng: &mut NumpyRng) -> [f64; 3] {
 
 /// Returns of 20 episodes (seeds 0..20) of Gymnasium's random policy, `action_space.seed(s)`.
 fn random_returns(discrete: bool) -> (Vec<f64>, u32, f64) {
-    let actions = if discrete { ActionSet::Gymnasium5 } else { ActionSet::Continuous };
-    let mut env = CarRacing::new(CarRacingConfig { actions, ..Default::default() }).unwrap();
+    let actions = if discrete {
+        ActionSet::Gymnasium5
+    } else {
+        ActionSet::Continuous
+    };
+    let mut env = CarRacing::new(CarRacingConfig {
+        actions,
+        ..Default::default()
+    })
+    .unwrap();
     let (mut rets, mut terms, mut tiles) = (Vec::new(), 0, 0.0);
     for s in 0..20 {
         env.reset_no_obs(Some(s));
@@ -23,7 +31,8 @@ fn random_returns(discrete: bool) -> (Vec<f64>, u32, f64) {
         let mut ret = 0.0;
         loop {
             let c = if discrete {
-                env.controls(&Action::Discrete(sampler.integers(5) as usize)).unwrap()
+                env.controls(&Action::Discrete(sampler.integers(5) as usize))
+                    .unwrap()
             } else {
                 box_sample(&mut sampler)
             };
@@ -50,18 +59,202 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 #[test]
 fn random_policy_returns_match_gymnasium() {
     let m = common::metrics();
-    for (discrete, key) in [(false, "random_policy_continuous_seeds0_19"), (true, "random_policy_discrete_seeds0_19")] {
+    for (discrete, key) in [
+        (false, "random_policy_continuous_seeds0_19"),
+        (true, "random_policy_discrete_seeds0_19"),
+    ] {
         let r = &m[key];
         let (rets, terms, tiles) = random_returns(discrete);
         let (mean, std) = mean_std(&rets);
-        let (ref_mean, ref_std) = (r["mean_return"].as_f64().unwrap(), r["std_return"].as_f64().unwrap());
+        let (ref_mean, ref_std) = (
+            r["mean_return"].as_f64().unwrap(),
+            r["std_return"].as_f64().unwrap(),
+        );
         let se = ref_std / (rets.len() as f64).sqrt();
         println!(
             "{key}: mean {mean:.3} std {std:.3} tiles {tiles:.2} (Gymnasium {ref_mean} ± SE {se:.3}, std {ref_std}, tiles {})",
             r["mean_tiles_visited"]
         );
-        assert!((mean - ref_mean).abs() <= se, "{key}: mean return {mean} vs {ref_mean} ± {se}");
-        assert!((std / ref_std - 1.0).abs() < 0.5, "{key}: std {std} vs {ref_std}");
+        assert!(
+            (mean - ref_mean).abs() <= se,
+            "{key}: mean return {mean} vs {ref_mean} ± {se}"
+        );
+        assert!(
+            (std / ref_std - 1.0).abs() < 0.5,
+            "{key}: std {std} vs {ref_std}"
+        );
         assert_eq!(terms as u64, r["terminated_episodes"].as_u64().unwrap());
     }
+}
+
+/// Full gas from the seed-0 start: the car leaves the road on the first bend (Gymnasium: 20
+/// tiles, no termination in 250 steps).
+fn full_gas_run(
+    variant: Variant,
+    steps: usize,
+) -> (CarRacing, Vec<rlrt_carracing::env::Outcome>, Vec<bool>) {
+    let mut env = CarRacing::new(CarRacingConfig {
+        variant,
+        ..Default::default()
+    })
+    .unwrap();
+    env.reset_no_obs(Some(0));
+    let (mut out, mut on) = (Vec::new(), Vec::new());
+    for _ in 0..steps {
+        let o = env.step_controls([0.0, 1.0, 0.0]);
+        on.push(env.on_track());
+        let done = o.terminated || o.truncated;
+        out.push(o);
+        if done {
+            break;
+        }
+    }
+    (env, out, on)
+}
+
+#[test]
+fn gymnasium_variant_does_not_end_off_track() {
+    let (_, out, on) = full_gas_run(Variant::Gymnasium, 250);
+    assert_eq!(out.len(), 250);
+    assert!(on.iter().any(|x| !x), "the car should leave the road");
+    assert!(out.iter().all(|o| !o.terminated));
+}
+
+#[test]
+fn paper_variant_ends_when_no_wheel_touches_a_tile() {
+    let (env, out, on) = full_gas_run(Variant::Paper, 250);
+    let last = out.last().unwrap();
+    assert!(last.terminated && !last.truncated);
+    assert_eq!(last.reward, -100.0);
+    assert_eq!(last.info["off_track"], true);
+    assert!(
+        !on[on.len() - 1] && on[..on.len() - 1].iter().all(|&x| x),
+        "terminates on the first off-track step"
+    );
+    assert!(!env.on_track());
+}
+
+#[test]
+fn no_termination_variant_penalises_after_36_steps_without_a_tile() {
+    let (env, out, _) = full_gas_run(Variant::NoTermination, 2000);
+    assert_eq!(out.len(), 1000, "runs into the 1000-step limit");
+    assert!(out.last().unwrap().truncated && !out.iter().any(|o| o.terminated));
+    // Replay the rule: count steps since the last new tile.
+    let mut since = 0;
+    let mut prev_tiles = 2;
+    let mut penalised = 0;
+    for o in &out {
+        let tiles = o.info["tiles_visited"].as_u64().unwrap();
+        since = if tiles > prev_tiles { 0 } else { since + 1 };
+        prev_tiles = tiles;
+        if since > 36 {
+            assert_eq!(o.reward, -1.0);
+            penalised += 1;
+        } else {
+            assert!(o.reward > -1.0);
+        }
+    }
+    assert!(
+        penalised > 500,
+        "the car spends most of the episode off the road ({penalised})"
+    );
+    assert!(env.tiles_visited() >= 20);
+}
+
+#[test]
+fn discrete_sets_are_tables_of_continuous_actions() {
+    let mut d = CarRacing::new(CarRacingConfig {
+        actions: ActionSet::Gymnasium5,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut c = CarRacing::new(CarRacingConfig::default()).unwrap();
+    assert_eq!(d.action_space(), rlrt_core::Space::Discrete(5));
+    let p = CarRacing::new(CarRacingConfig {
+        actions: ActionSet::Paper20,
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(p.action_space(), rlrt_core::Space::Discrete(20));
+    let (od, _) = d.reset(Some(4)).unwrap();
+    let (oc, _) = c.reset(Some(4)).unwrap();
+    assert_eq!(od, oc);
+    for k in 0..60 {
+        let i = [3, 3, 3, 2, 1, 0, 4][k % 7];
+        let table = rlrt_carracing::actions::GYMNASIUM5[i];
+        let sd = d.step(&Action::Discrete(i)).unwrap();
+        let sc = c
+            .step(&Action::Continuous(
+                table.iter().map(|&v| v as f32).collect(),
+            ))
+            .unwrap();
+        assert!((sd.reward - sc.reward).abs() < 1e-6);
+        assert!((d.car().pos[0] - c.car().pos[0]).abs() < 1e-4);
+    }
+    assert!(d.step(&Action::Discrete(5)).is_err());
+    assert!(d.step(&Action::Continuous(vec![0.0, 1.0, 0.0])).is_err());
+    assert!(c.step(&Action::Continuous(vec![0.0, 1.0])).is_err());
+}
+
+#[test]
+fn a_driven_lap_terminates_with_every_tile_visited() {
+    // A pure-pursuit driver: steer towards the track point 4 ahead, hold about 15 m/s.
+    let mut env = CarRacing::new(CarRacingConfig {
+        max_episode_steps: None,
+        ..Default::default()
+    })
+    .unwrap();
+    env.reset_no_obs(Some(1));
+    let pts: Vec<[f64; 2]> = env.track().points.iter().map(|p| [p.x, p.y]).collect();
+    let n = pts.len();
+    let mut idx = 0;
+    let mut ret = 0.0;
+    let mut last = None;
+    for _ in 0..20_000 {
+        let car = env.car();
+        let p = car.pos;
+        let d2 = |k: usize| (pts[k % n][0] - p[0]).powi(2) + (pts[k % n][1] - p[1]).powi(2);
+        while d2(idx + 1) < d2(idx) {
+            idx += 1;
+        }
+        let t = pts[(idx + 4) % n];
+        let fwd = [-car.angle.sin(), car.angle.cos()];
+        let dir = [t[0] - p[0], t[1] - p[1]];
+        let err = (fwd[0] * dir[1] - fwd[1] * dir[0]).atan2(fwd[0] * dir[0] + fwd[1] * dir[1]);
+        let speed = car.speed();
+        let steer = (-2.0 * err).clamp(-1.0, 1.0);
+        let (gas, brake) = if speed < 15.0 { (0.3, 0.0) } else { (0.0, 0.2) };
+        let o = env.step_controls([steer, gas, brake]);
+        ret += o.reward;
+        if o.terminated || o.truncated {
+            last = Some(o);
+            break;
+        }
+    }
+    let last = last.expect("the lap ends");
+    assert!(last.terminated);
+    assert_eq!(last.info["lap_finished"], true);
+    assert_eq!(env.tiles_visited(), n);
+    // A full lap returns 1000 − 0.1·steps (the reset tiles' reward arrives with the first step).
+    let want = 1000.0 - 0.1 * env.steps() as f64;
+    assert!((ret - want).abs() < 1e-6, "return {ret} vs {want}");
+}
+
+#[test]
+fn config_parses_from_ron() {
+    let c: CarRacingConfig =
+        ron::from_str("(variant: Paper, actions: Paper20, max_episode_steps: Some(500))").unwrap();
+    assert_eq!(c.variant, Variant::Paper);
+    assert_eq!(c.actions, ActionSet::Paper20);
+    assert_eq!(c.max_episode_steps, Some(500));
+    assert_eq!(c.supersample, 4);
+    let c: CarRacingConfig =
+        ron::from_str("(actions: Custom([(0.0, 1.0, 0.0), (-1.0, 0.0, 0.8)]))").unwrap();
+    assert_eq!(c.actions.table().unwrap().len(), 2);
+    assert!(ron::from_str::<CarRacingConfig>("(variant: Paper, speed: 3)").is_err());
+    assert!(CarRacing::new(CarRacingConfig {
+        supersample: 0,
+        ..Default::default()
+    })
+    .is_err());
 }
