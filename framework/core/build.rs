@@ -22,10 +22,11 @@ fn main() {
         .join("; ");
     println!("cargo:rustc-env=RLRT_RUSTC_VERSION={short}");
 
+    // The optimisation level is left out: it does not change the ABI, and an out-of-tree plugin
+    // compiles the core as a dependency (often at another opt-level) in the same profile.
     let profile = format!(
-        "{} (opt-level {}, debug-assertions {}, panic {}, target {})",
+        "{} (debug-assertions {}, panic {}, target {})",
         std::env::var("PROFILE").unwrap_or_default(),
-        std::env::var("OPT_LEVEL").unwrap_or_default(),
         std::env::var("CARGO_CFG_DEBUG_ASSERTIONS").is_ok(),
         std::env::var("CARGO_CFG_PANIC").unwrap_or_default(),
         std::env::var("TARGET").unwrap_or_default(),

@@ -174,7 +174,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 }
             }
             Err(e) => {
-                eprintln!("error: repetition {k} failed: {e:#}");
+                if reps > 1 {
+                    eprintln!("error: repetition {k} failed: {e:#}");
+                }
                 failed = Some(e);
             }
         }

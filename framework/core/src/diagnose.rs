@@ -10,14 +10,19 @@ pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
         .map(|(_, c)| c)
 }
 
-/// Adds a suggestion to serde's "unknown field `x`, expected one of `a`, `b`" (and variant) messages.
+/// Adds a suggestion to "unknown field `x`, expected one of `a`, `b`" messages (serde's wording
+/// and RON's "Unexpected field named `x` …, expected …"), and the same for variants.
 pub fn improve_serde_message(msg: &str) -> String {
-    for what in ["unknown field `", "unknown variant `"] {
+    if msg.contains("did you mean") {
+        return msg.to_string();
+    }
+    for what in ["unknown field `", "unknown variant `", "Unexpected field named `", "Unexpected variant named `"] {
         let Some(start) = msg.find(what) else { continue };
         let rest = &msg[start + what.len()..];
         let Some(end) = rest.find('`') else { continue };
         let name = &rest[..end];
-        let candidates: Vec<&str> = rest[end + 1..].split('`').skip(1).step_by(2).collect();
+        let Some(expected) = rest.find("expected") else { continue };
+        let candidates: Vec<&str> = rest[expected..].split('`').skip(1).step_by(2).collect();
         if let Some(best) = suggest(name, candidates.iter().copied()) {
             return format!("{msg}; did you mean `{best}`?");
         }
@@ -39,6 +44,8 @@ mod tests {
     fn improves_unknown_field_messages() {
         let m = improve_serde_message("unknown field `max_stpes`, expected one of `max_steps`, `gravity`");
         assert!(m.ends_with("did you mean `max_steps`?"), "{m}");
+        let m = improve_serde_message("Unexpected variant named `Epsodes` in enum `Budget`, expected one of `Episodes`, `Steps`");
+        assert!(m.ends_with("did you mean `Episodes`?"), "{m}");
         let m = improve_serde_message("unknown field `zzz`, expected `max_steps`");
         assert!(!m.contains("did you mean"), "{m}");
     }

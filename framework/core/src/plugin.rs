@@ -103,6 +103,11 @@ pub fn declaration_symbol(crate_name: &str) -> String {
 pub fn run_register(registrar: &mut Registrar<'_>, register: fn(&mut Registrar<'_>)) -> Result<(), String> {
     let _ = tracing::dispatcher::set_global_default(registrar.dispatch().clone());
     tracing::callsite::rebuild_interest_cache();
+    // A panic in this plugin comes back to the host as an error (see `guard`); report where it
+    // happened through the host's log instead of printing a backtrace.
+    std::panic::set_hook(Box::new(|info| {
+        tracing::error!(target: "rlrt::plugin", "panic in plugin code: {info}");
+    }));
     let plugin = registrar.plugin().to_string();
     crate::guard::catch(&plugin, "register", || {
         register(registrar);

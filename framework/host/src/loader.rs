@@ -96,27 +96,28 @@ pub fn candidate_files(name: &str) -> Vec<String> {
     v
 }
 
-/// Finds the library for `name` (a plugin name, or a path to a library file).
-pub fn find(name: &str, dirs: &[PathBuf]) -> Result<PathBuf, PluginError> {
+/// Every library file on `dirs` that could be the plugin `name` (a plugin name, or a path to a
+/// library file), in search order; an error naming what was tried when there is none.
+pub fn find(name: &str, dirs: &[PathBuf]) -> Result<Vec<PathBuf>, PluginError> {
     let as_path = Path::new(name);
+    let mut found = Vec::new();
     if name.ends_with(std::env::consts::DLL_SUFFIX) || name.contains('/') {
         if as_path.is_file() {
-            return Ok(as_path.to_path_buf());
+            found.push(as_path.to_path_buf());
         }
-        for d in dirs {
-            if d.join(as_path).is_file() {
-                return Ok(d.join(as_path));
-            }
-        }
+        found.extend(dirs.iter().map(|d| d.join(as_path)).filter(|p| p.is_file()));
     }
     let candidates = candidate_files(name);
     for d in dirs {
         for c in &candidates {
             let p = d.join(c);
-            if p.is_file() {
-                return Ok(p);
+            if p.is_file() && !found.contains(&p) {
+                found.push(p);
             }
         }
+    }
+    if !found.is_empty() {
+        return Ok(found);
     }
     let available: Vec<String> = discover(dirs).iter().map(|(n, _)| n.clone()).collect();
     let hint = match rlrt_core::diagnose::suggest(name, available.iter().map(String::as_str)) {
@@ -143,6 +144,10 @@ pub fn discover(dirs: &[PathBuf]) -> Vec<(String, PathBuf)> {
         for f in files {
             let Some(file_name) = f.file_name().and_then(|n| n.to_str()) else { continue };
             let Some(stem) = file_name.strip_prefix(pre).and_then(|s| s.strip_suffix(suf)) else { continue };
+            // Hashed names (`libserde_derive-1a2b….so`) are cargo's build intermediates, not plugins.
+            if stem.contains('-') {
+                continue;
+            }
             let name = stem.strip_prefix("rlrt_").unwrap_or(stem).to_string();
             if !found.iter().any(|(n, _)| *n == name) {
                 found.push((name, f));

@@ -34,8 +34,25 @@ pub fn load_plugins(names: &[String], extra_dirs: &[PathBuf], registry: &mut Reg
     let dirs = loader::search_path(extra_dirs);
     let mut loaded = Vec::new();
     for name in names {
-        let file = loader::find(name, &dirs)?;
-        loaded.push(loader::load(name, &file, registry)?);
+        // The first file that passes the checks wins; a stale copy earlier on the path is skipped
+        // (and reported if no other copy works).
+        let mut first_error = None;
+        for file in loader::find(name, &dirs)? {
+            match loader::load(name, &file, registry) {
+                Ok(p) => {
+                    loaded.push(p);
+                    first_error = None;
+                    break;
+                }
+                Err(e) => {
+                    tracing::debug!("skipping {}: {e}", file.display());
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e.into());
+        }
     }
     Ok(loaded)
 }

@@ -14,6 +14,7 @@
 //! that adds into their gradients, so a loss built from dfdx ops on the network output trains them.
 //! Everything is deterministic for a given thread count ([`threads`]).
 
+pub mod bench;
 pub mod checkpoint;
 pub mod dqn;
 pub mod float;

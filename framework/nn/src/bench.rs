@@ -1,0 +1,205 @@
+//! The `nn` benchmark: DQN train step (B = 128), DQN batch-1 forward, VAE train step (B = 128),
+//! and peak memory, each followed by the same workload in PyTorch when `python3` has `torch`
+//! (the script is `framework/nn/bench/torch_bench.py`, embedded here).
+//!
+//! Workloads: Nature CNN on `4 × 96 × 96` with 20 actions (online forward + backward on `s`,
+//! target forward on `s'`, Huber loss on the chosen actions, Adam, soft update τ = 0.01); the
+//! greedy action of one observation through an [`ActSnapshot`]; the World Models VAE with latent
+//! 128 on `3 × 64 × 64` (loss Σ(x̂ − x)² + KL, Adam).
+
+use std::process::Command;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rlrt_core::bench::BenchRecord;
+
+use crate::dqn::{DqnBatch, DqnConfig, DqnLearner};
+use crate::nets::{standard_normal, ActSnapshot, QNetSpec, Vae};
+use crate::optim::{Adam, AdamConfig};
+use crate::threads;
+
+/// The benchmark group name.
+pub const GROUP: &str = "nn";
+
+const TORCH_SCRIPT: &str = include_str!("../bench/torch_bench.py");
+
+/// How to run the benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Worker threads (for Rust and PyTorch alike).
+    pub threads: usize,
+    /// Timed iterations of each train step (the batch-1 forward runs 20× as many).
+    pub iters: usize,
+    /// Run the PyTorch reference when available.
+    pub torch: bool,
+}
+
+impl Default for BenchOptions {
+    fn default() -> BenchOptions {
+        BenchOptions { threads: threads::DEFAULT_THREADS, iters: 15, torch: true }
+    }
+}
+
+/// Runs the benchmark with the default options (2 threads).
+pub fn run() -> anyhow::Result<Vec<BenchRecord>> {
+    run_with(&BenchOptions::default())
+}
+
+fn median_ms(mut step: impl FnMut(), iters: usize, warmup: usize) -> f64 {
+    for _ in 0..warmup {
+        step();
+    }
+    let mut times: Vec<f64> = (0..iters.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            step();
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+/// Resets the peak resident set size of this process (Linux); false when unsupported.
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// Peak resident set size since the last reset, in MB (Linux).
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// The PyTorch reference: version string, or why there is none.
+fn torch_version() -> Result<String, String> {
+    let out = Command::new("python3")
+        .args(["-c", "import torch; print(torch.__version__)"])
+        .output()
+        .map_err(|e| format!("no python3: {e}"))?;
+    if !out.status.success() {
+        return Err("python3 has no torch".into());
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// Runs one workload in PyTorch: (median ms, peak RSS MB).
+fn torch_run(workload: &str, threads: usize, iters: usize) -> anyhow::Result<(f64, f64)> {
+    let script = std::env::temp_dir().join(format!("rlrt_nn_torch_bench_{}.py", std::process::id()));
+    std::fs::write(&script, TORCH_SCRIPT)?;
+    let out = Command::new("python3").arg(&script).args([workload, &threads.to_string(), &iters.to_string()]).output();
+    let _ = std::fs::remove_file(&script);
+    let out = out?;
+    anyhow::ensure!(out.status.success(), "torch_bench.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout.lines().last().unwrap_or_default();
+    let v: serde_json::Value = serde_json::from_str(line)?;
+    let get = |k: &str| v[k].as_f64().ok_or_else(|| anyhow::anyhow!("torch_bench.py printed no {k}"));
+    Ok((get("ms")?, get("peak_rss_mb")?))
+}
+
+fn dqn_batch(obs_len: usize, n: usize, n_actions: usize, rng: &mut ChaCha8Rng) -> DqnBatch {
+    DqnBatch {
+        obs: (0..n * obs_len).map(|_| rng.gen::<f32>()).collect(),
+        actions: (0..n).map(|_| rng.gen_range(0..n_actions)).collect(),
+        rewards: (0..n).map(|_| rng.gen::<f32>()).collect(),
+        next_obs: (0..n * obs_len).map(|_| rng.gen::<f32>()).collect(),
+        terminals: (0..n).map(|i| i % 5 == 0).collect(),
+    }
+}
+
+/// One measured workload: (median ms, peak RSS MB if measurable).
+struct Measured {
+    ms: f64,
+    peak_mb: Option<f64>,
+}
+
+fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
+    let spec = QNetSpec::nature_cnn(20);
+    let cfg = DqnConfig { max_grad_norm: None, ..DqnConfig::default() };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let reset = reset_peak_rss();
+    let mut learner = DqnLearner::new(&spec, cfg, 0)?;
+    let batch = dqn_batch(learner.online().obs_len(), 128, 20, &mut rng);
+    let warmup = 3;
+    let mut batches: Vec<DqnBatch> = (0..iters + warmup).map(|_| batch.clone()).collect();
+    drop(batch);
+    let mut err = None;
+    let ms = median_ms(
+        || {
+            if let Err(e) = learner.train_step(batches.pop().expect("enough batches")) {
+                err = Some(e);
+            }
+        },
+        iters,
+        warmup,
+    );
+    if let Some(e) = err {
+        return Err(e);
+    }
+    Ok(Measured { ms, peak_mb: reset.then(peak_rss_mb).flatten() })
+}
+
+fn bench_dqn_forward(iters: usize) -> anyhow::Result<Measured> {
+    let learner = DqnLearner::new(&QNetSpec::nature_cnn(20), DqnConfig::default(), 0)?;
+    let snap = ActSnapshot::new(learner.online());
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let obs: Vec<f32> = (0..snap.obs_len()).map(|_| rng.gen()).collect();
+    let mut sink = 0;
+    let ms = median_ms(|| sink += snap.greedy(&obs), iters, 20);
+    std::hint::black_box(sink);
+    Ok(Measured { ms, peak_mb: None })
+}
+
+fn bench_vae_train(iters: usize) -> anyhow::Result<Measured> {
+    let reset = reset_peak_rss();
+    let mut vae = Vae::new(128, 0)?;
+    let mut adam = Adam::new(AdamConfig::default());
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let n = 128;
+    let images: Vec<f32> = (0..n * vae.image_len()).map(|_| rng.gen()).collect();
+    let eps = standard_normal(n * vae.latent(), &mut rng);
+    let ms = median_ms(|| drop(vae.train_step(&mut adam, images.clone(), eps.clone(), 1.0)), iters, 2);
+    Ok(Measured { ms, peak_mb: reset.then(peak_rss_mb).flatten() })
+}
+
+/// Runs every workload in Rust, each followed by PyTorch when available.
+pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
+    threads::set_num_threads(opts.threads)?;
+    let torch = if opts.torch { torch_version() } else { Err("PyTorch reference disabled".into()) };
+    let mut records = Vec::new();
+    type Workload = fn(usize) -> anyhow::Result<Measured>;
+    let workloads: [(&str, Workload, usize); 3] = [
+        ("dqn_train_step_b128", bench_dqn_train, opts.iters),
+        ("dqn_forward_b1", bench_dqn_forward, opts.iters * 20),
+        ("vae_train_step_b128", bench_vae_train, opts.iters),
+    ];
+    for (name, workload, iters) in workloads {
+        let rust = workload(iters)?;
+        let reference = match &torch {
+            Ok(version) => match torch_run(name, opts.threads, iters) {
+                Ok(r) => Ok((r, version.clone())),
+                Err(e) => Err(format!("PyTorch run failed: {e}")),
+            },
+            Err(why) => Err(why.clone()),
+        };
+        let note = match &reference {
+            Ok((_, v)) => format!("{} threads, median of {iters}; reference: PyTorch {v} CPU, same workload, run right after", opts.threads),
+            Err(why) => format!("{} threads, median of {iters}; no reference: {why}", opts.threads),
+        };
+        let ref_ms = reference.as_ref().ok().map(|((ms, _), _)| *ms);
+        records.push(BenchRecord::new(GROUP, &format!("{name}_ms"), rust.ms, "ms").with_reference(ref_ms).with_note(note.clone()));
+        if let Some(peak) = rust.peak_mb {
+            let ref_peak = reference.as_ref().ok().map(|((_, mb), _)| *mb);
+            records.push(
+                BenchRecord::new(GROUP, &format!("{name}_peak_rss_mb"), peak, "MB")
+                    .with_reference(ref_peak)
+                    .with_note(format!("peak resident memory of the process during the workload; {note}")),
+            );
+        }
+    }
+    Ok(records)
+}
