@@ -20,7 +20,12 @@ Scenario(
 fn good_scenario_runs_and_writes_the_run_directory() {
     let (dir, path) = scenario_file(GOOD);
     let out = dir.path().join("run");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
     assert!(stdout.contains("budget reached: 30 episodes"), "{stdout}");
@@ -40,16 +45,25 @@ fn good_scenario_runs_and_writes_the_run_directory() {
         assert!((8..200).contains(&len), "{r}");
     }
     let eval = std::fs::read_to_string(out.join("train/eval.csv")).unwrap();
-    assert_eq!(eval.lines().count(), 4, "header + evaluations after episodes 10, 20, 30:\n{eval}");
+    assert_eq!(
+        eval.lines().count(),
+        4,
+        "header + evaluations after episodes 10, 20, 30:\n{eval}"
+    );
     assert!(eval.starts_with("episode,env_steps,wall_time_s,mean_return"));
     // run.ron is the resolved scenario: every default written out, and it parses again.
     let run_ron = std::fs::read_to_string(out.join("run.ron")).unwrap();
-    assert!(run_ron.contains("max_steps: 200") && run_ron.contains("checkpoint_every: 10"), "{run_ron}");
-    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+    assert!(
+        run_ron.contains("max_steps: 200") && run_ron.contains("checkpoint_every: 10"),
+        "{run_ron}"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
     assert_eq!(meta["seed"], 5);
     assert_eq!(meta["plugins"].as_array().unwrap().len(), 2);
     assert!(out.join("train/checkpoint/agent/random.json").exists());
-    let status: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
     assert_eq!(status["completed"], true);
     // The plugin's tracing event reached the host's subscriber.
     assert!(stderr.contains("random agent created"), "{stderr}");
@@ -75,15 +89,26 @@ fn resume_truncates_rows_after_the_checkpoint_and_continues_identically() {
     let (dir, path) = scenario_file(GOOD);
     let p = path.to_str().unwrap();
     let full = dir.path().join("full");
-    assert!(rlrt(&["run", p, "--out", full.to_str().unwrap()]).status.success());
+    assert!(rlrt(&["run", p, "--out", full.to_str().unwrap()])
+        .status
+        .success());
 
     // A run "killed" after episode 23: its last checkpoint is at episode 20, and three rows were
     // written after it.
     let part = dir.path().join("part");
-    let o = rlrt(&["run", p, "--out", part.to_str().unwrap(), "--set", "stages.train.budget=Episodes(20)"]);
+    let o = rlrt(&[
+        "run",
+        p,
+        "--out",
+        part.to_str().unwrap(),
+        "--set",
+        "stages.train.budget=Episodes(20)",
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     std::fs::remove_file(part.join("train/status.json")).unwrap();
-    let run_ron = std::fs::read_to_string(part.join("run.ron")).unwrap().replace("Episodes(20)", "Episodes(30)");
+    let run_ron = std::fs::read_to_string(part.join("run.ron"))
+        .unwrap()
+        .replace("Episodes(20)", "Episodes(30)");
     std::fs::write(part.join("run.ron"), run_ron).unwrap();
     let csv = part.join("train/episodes.csv");
     let mut text_csv = std::fs::read_to_string(&csv).unwrap();
@@ -92,7 +117,10 @@ fn resume_truncates_rows_after_the_checkpoint_and_continues_identically() {
 
     let o = rlrt(&["run", "--resume", part.to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
-    assert_eq!(csv_without_time(&csv), csv_without_time(&full.join("train/episodes.csv")));
+    assert_eq!(
+        csv_without_time(&csv),
+        csv_without_time(&full.join("train/episodes.csv"))
+    );
     assert_eq!(
         csv_without_time(&part.join("train/eval.csv")),
         csv_without_time(&full.join("train/eval.csv"))
@@ -107,24 +135,48 @@ fn resume_truncates_rows_after_the_checkpoint_and_continues_identically() {
 fn typo_in_a_field_name_names_line_column_and_suggestion() {
     let (_d, path) = scenario_file(&GOOD.replace("max_steps: 200", "max_stpes: 200"));
     let o = rlrt(&["check", path.to_str().unwrap()]);
-    assert_user_error(&o, &["scenario.ron:5:", "field named `max_stpes`", "did you mean `max_steps`?"]);
+    assert_user_error(
+        &o,
+        &[
+            "scenario.ron:5:",
+            "field named `max_stpes`",
+            "did you mean `max_steps`?",
+        ],
+    );
 }
 
 #[test]
 fn typo_in_a_component_name_lists_alternatives_and_providers() {
     let (_d, path) = scenario_file(&GOOD.replace("CartPole(", "CartPol("));
     let o = rlrt(&["run", path.to_str().unwrap()]);
-    assert_user_error(&o, &["scenario.ron:5:", "unknown env `CartPol`", "did you mean `CartPole`?", "(plugin `cartpole`)"]);
+    assert_user_error(
+        &o,
+        &[
+            "scenario.ron:5:",
+            "unknown env `CartPol`",
+            "did you mean `CartPole`?",
+            "(plugin `cartpole`)",
+        ],
+    );
     let (_d, path) = scenario_file(&GOOD.replace("Episodes(30)", "Epsodes(30)"));
-    assert_user_error(&rlrt(&["check", path.to_str().unwrap()]), &["scenario.ron:", "did you mean `Episodes`?"]);
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["scenario.ron:", "did you mean `Episodes`?"],
+    );
 }
 
 #[test]
 fn out_of_range_values_and_type_errors_are_positioned() {
     let (_d, path) = scenario_file(&GOOD.replace("max_steps: 200", "max_steps: 0"));
-    assert_user_error(&rlrt(&["check", path.to_str().unwrap()]), &["scenario.ron:5:", "max_steps must be at least 1"]);
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["scenario.ron:5:", "max_steps must be at least 1"],
+    );
     let (_d, path) = scenario_file(&GOOD.replace("max_steps: 200", "max_steps: \"many\""));
-    assert_user_error(&rlrt(&["check", path.to_str().unwrap()]), &["scenario.ron:5:"]);
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["scenario.ron:5:"],
+    );
 }
 
 #[test]
@@ -132,7 +184,12 @@ fn unknown_plugin_is_a_clear_error() {
     let (_d, path) = scenario_file(&GOOD.replace("\"cartpole\"", "\"cartpoel\""));
     assert_user_error(
         &rlrt(&["run", path.to_str().unwrap()]),
-        &["plugin `cartpoel` not found", "librlrt_cartpoel.so", "did you mean `cartpole`?", "RLRT_PLUGIN_PATH"],
+        &[
+            "plugin `cartpoel` not found",
+            "librlrt_cartpoel.so",
+            "did you mean `cartpole`?",
+            "RLRT_PLUGIN_PATH",
+        ],
     );
 }
 
@@ -141,7 +198,11 @@ fn mismatched_plugin_declaration_is_refused_before_any_call() {
     let path = root().join("tests/fixtures/mismatch.ron");
     assert_user_error(
         &rlrt(&["check", path.to_str().unwrap()]),
-        &["librlrt_test_mismatch.so does not match this rlrt", "differs", "fix: rebuild the plugin"],
+        &[
+            "librlrt_test_mismatch.so does not match this rlrt",
+            "differs",
+            "fix: rebuild the plugin",
+        ],
     );
 }
 
@@ -150,12 +211,31 @@ fn panic_in_plugin_step_is_an_error_not_an_abort_and_keeps_written_rows() {
     let (dir, _) = scenario_file("");
     let out = dir.path().join("run");
     let path = root().join("tests/fixtures/panicky.ron");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert_user_error(&o, &["`Panicky` panicked in `step`", "deliberate test panic at step 25", "rows already written are kept"]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "`Panicky` panicked in `step`",
+            "deliberate test panic at step 25",
+            "rows already written are kept",
+        ],
+    );
     let (_, stderr) = text(&o);
-    assert!(stderr.contains("panicky env reset"), "plugin tracing reaches the host:\n{stderr}");
+    assert!(
+        stderr.contains("panicky env reset"),
+        "plugin tracing reaches the host:\n{stderr}"
+    );
     let rows = std::fs::read_to_string(out.join("train/episodes.csv")).unwrap();
-    assert_eq!(rows.lines().count(), 3, "two finished episodes before the panic:\n{rows}");
+    assert_eq!(
+        rows.lines().count(),
+        3,
+        "two finished episodes before the panic:\n{rows}"
+    );
 }
 
 #[test]
@@ -174,7 +254,16 @@ fn plugins_lists_components_versions_and_files() {
 fn play_steps_fixed_actions_and_reports_json() {
     let dir = tempfile::tempdir().unwrap();
     let npy = dir.path().join("last.npy");
-    let o = rlrt(&["play", "CartPole(max_steps: 3)", "--seed", "4", "--actions", "1,0,1,1", "--obs-out", npy.to_str().unwrap()]);
+    let o = rlrt(&[
+        "play",
+        "CartPole(max_steps: 3)",
+        "--seed",
+        "4",
+        "--actions",
+        "1,0,1,1",
+        "--obs-out",
+        npy.to_str().unwrap(),
+    ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
@@ -185,8 +274,14 @@ fn play_steps_fixed_actions_and_reports_json() {
     let bytes = std::fs::read(&npy).unwrap();
     assert!(bytes.starts_with(b"\x93NUMPY") && bytes.len() % 16 == 0 && bytes.len() > 16);
     // Out-of-range actions are refused with the range.
-    assert_user_error(&rlrt(&["play", "CartPole()", "--actions", "0,2"]), &["action 2 out of range", "2 actions"]);
-    assert_user_error(&rlrt(&["play", "CartPol()", "--actions", "0"]), &["did you mean `CartPole`?"]);
+    assert_user_error(
+        &rlrt(&["play", "CartPole()", "--actions", "0,2"]),
+        &["action 2 out of range", "2 actions"],
+    );
+    assert_user_error(
+        &rlrt(&["play", "CartPol()", "--actions", "0"]),
+        &["did you mean `CartPole`?"],
+    );
 }
 
 #[test]
@@ -211,5 +306,8 @@ fn help_explains_every_command() {
         assert!(out.contains(cmd), "{out}");
     }
     let (out, _) = text(&rlrt(&["run", "--help"]));
-    assert!(out.contains("--resume") && out.contains("--set") && out.contains("Ctrl-C"), "{out}");
+    assert!(
+        out.contains("--resume") && out.contains("--set") && out.contains("Ctrl-C"),
+        "{out}"
+    );
 }

@@ -17,7 +17,9 @@ fn main() {
         .unwrap_or_default();
     let short = version
         .lines()
-        .filter(|l| l.starts_with("rustc ") || l.starts_with("commit-hash") || l.starts_with("host"))
+        .filter(|l| {
+            l.starts_with("rustc ") || l.starts_with("commit-hash") || l.starts_with("host")
+        })
         .collect::<Vec<_>>()
         .join("; ");
     println!("cargo:rustc-env=RLRT_RUSTC_VERSION={short}");
@@ -45,11 +47,16 @@ fn main() {
         hasher.write(&std::fs::read(f).unwrap_or_default());
     }
     hasher.write(short.as_bytes());
-    println!("cargo:rustc-env=RLRT_ABI_FINGERPRINT={:016x}", hasher.finish());
+    println!(
+        "cargo:rustc-env=RLRT_ABI_FINGERPRINT={:016x}",
+        hasher.finish()
+    );
 }
 
 fn collect(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in rd.flatten() {
         let p = e.path();
         if p.is_dir() {

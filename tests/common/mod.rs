@@ -13,7 +13,11 @@ pub fn root() -> PathBuf {
 
 /// Where `cargo test` puts the plugin libraries it builds (the test binary's own directory).
 pub fn plugin_dir() -> PathBuf {
-    std::env::current_exe().unwrap().parent().unwrap().to_path_buf()
+    std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// Runs `rlrt ARGS` in the workspace root.
@@ -34,15 +38,28 @@ pub fn rlrt_in(dir: &Path, args: &[&str]) -> Output {
 
 /// stdout and stderr as text.
 pub fn text(o: &Output) -> (String, String) {
-    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 /// Asserts a user error: non-zero exit, no panic backtrace, and stderr containing every needle.
 pub fn assert_user_error(o: &Output, needles: &[&str]) {
     let (out, err) = text(o);
-    assert!(!o.status.success(), "expected failure\nstdout:\n{out}\nstderr:\n{err}");
-    assert_eq!(o.status.code(), Some(1), "exit code (an abort would be a signal)\nstderr:\n{err}");
-    assert!(!err.contains("panicked at") || err.contains("deliberate test panic"), "panic leaked:\n{err}");
+    assert!(
+        !o.status.success(),
+        "expected failure\nstdout:\n{out}\nstderr:\n{err}"
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "exit code (an abort would be a signal)\nstderr:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked at") || err.contains("deliberate test panic"),
+        "panic leaked:\n{err}"
+    );
     assert!(!err.contains("stack backtrace"), "backtrace shown:\n{err}");
     for n in needles {
         assert!(err.contains(n), "stderr lacks `{n}`:\n{err}");
@@ -62,11 +79,13 @@ pub fn csv_without_time(path: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let keep: Vec<usize> =
-        (0..header.len()).filter(|&i| !matches!(header[i], "wall_time_s" | "steps_per_s")).collect();
-    lines.map(|l| {
-        let cells: Vec<&str> = l.split(',').collect();
-        keep.iter().map(|&i| cells[i].to_string()).collect()
-    })
-    .collect()
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !matches!(header[i], "wall_time_s" | "steps_per_s"))
+        .collect();
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| cells[i].to_string()).collect()
+        })
+        .collect()
 }

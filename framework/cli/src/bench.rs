@@ -6,9 +6,11 @@ use std::process::ExitCode;
 
 /// Arguments of `rlrt bench`.
 #[derive(Args)]
-#[command(after_help = "Each line is {\"bench\", \"metric\", \"value\", \"unit\", \"reference\", \"ratio\"}: the reference is the \
+#[command(
+    after_help = "Each line is {\"bench\", \"metric\", \"value\", \"unit\", \"reference\", \"ratio\"}: the reference is the \
 same quantity measured in the same run on the reference system (PyTorch, Gymnasium) when it is installed, and \
-ratio = value / reference. `rlrt bench --list` shows the benchmarks.")]
+ratio = value / reference. `rlrt bench --list` shows the benchmarks."
+)]
 pub struct BenchArgs {
     /// Benchmarks to run (default: all).
     names: Vec<String>,
@@ -30,11 +32,23 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     for n in &args.names {
         if !benches.iter().any(|b| b.name == n) {
             let known: Vec<&str> = benches.iter().map(|b| b.name).collect();
-            let hint = rlrt_core::diagnose::suggest(n, known.iter().copied()).map(|s| format!(" did you mean `{s}`?")).unwrap_or_default();
-            bail!("no benchmark named `{n}`.{hint} Known: {}", if known.is_empty() { "none (no plugin registers one)".into() } else { known.join(", ") });
+            let hint = rlrt_core::diagnose::suggest(n, known.iter().copied())
+                .map(|s| format!(" did you mean `{s}`?"))
+                .unwrap_or_default();
+            bail!(
+                "no benchmark named `{n}`.{hint} Known: {}",
+                if known.is_empty() {
+                    "none (no plugin registers one)".into()
+                } else {
+                    known.join(", ")
+                }
+            );
         }
     }
-    for b in benches.iter().filter(|b| args.names.is_empty() || args.names.iter().any(|n| n == b.name)) {
+    for b in benches
+        .iter()
+        .filter(|b| args.names.is_empty() || args.names.iter().any(|n| n == b.name))
+    {
         tracing::info!("running benchmark `{}` ({})", b.name, b.about);
         for record in (b.run)()? {
             println!("{}", serde_json::to_string(&record)?);

@@ -10,7 +10,9 @@ use std::process::ExitCode;
 
 /// Arguments of `rlrt play`.
 #[derive(Args)]
-#[command(after_help = "Examples:\n  rlrt play 'CartPole()' --seed 0 --actions 1,0,1,1\n  rlrt play 'CarRacing(actions: Gymnasium5, variant: Gymnasium)' --seed 3 --actions 3,3,3,3 --obs-out last.png")]
+#[command(
+    after_help = "Examples:\n  rlrt play 'CartPole()' --seed 0 --actions 1,0,1,1\n  rlrt play 'CarRacing(actions: Gymnasium5, variant: Gymnasium)' --seed 3 --actions 3,3,3,3 --obs-out last.png"
+)]
 pub struct PlayArgs {
     /// The env: a component in RON (`'CartPole(max_steps: 100)'`) from any plugin on the search
     /// path, or a scenario file (its `env` is used).
@@ -39,8 +41,15 @@ fn parse_actions(text: &str, space: &Space) -> Result<Vec<Action>> {
         Space::Discrete(n) => text
             .split(',')
             .map(|t| {
-                let i: usize = t.trim().parse().with_context(|| format!("action `{t}` is not an index"))?;
-                anyhow::ensure!(i < *n, "action {i} out of range: the env has {n} actions (0..{})", n - 1);
+                let i: usize = t
+                    .trim()
+                    .parse()
+                    .with_context(|| format!("action `{t}` is not an index"))?;
+                anyhow::ensure!(
+                    i < *n,
+                    "action {i} out of range: the env has {n} actions (0..{})",
+                    n - 1
+                );
                 Ok(Action::Discrete(i))
             })
             .collect(),
@@ -48,9 +57,16 @@ fn parse_actions(text: &str, space: &Space) -> Result<Vec<Action>> {
             let dim: usize = shape.iter().product();
             text.split(';')
                 .map(|v| {
-                    let xs: Vec<f32> = v.split(',').map(|x| x.trim().parse::<f32>()).collect::<Result<_, _>>()
+                    let xs: Vec<f32> = v
+                        .split(',')
+                        .map(|x| x.trim().parse::<f32>())
+                        .collect::<Result<_, _>>()
                         .with_context(|| format!("action `{v}` is not a list of numbers"))?;
-                    anyhow::ensure!(xs.len() == dim, "action `{v}` has {} values, the env takes {dim}", xs.len());
+                    anyhow::ensure!(
+                        xs.len() == dim,
+                        "action `{v}` has {} values, the env takes {dim}",
+                        xs.len()
+                    );
                     Ok(Action::Continuous(xs))
                 })
                 .collect()
@@ -76,11 +92,17 @@ fn env_config(spec: &str) -> Result<(Box<dyn EnvConfig>, String)> {
         return Ok((s.scenario.env.config, spec.to_string()));
     }
     let registry = registry_with_all_plugins();
-    let c: Component<dyn EnvConfig> = with_registry(&registry, || scenario::ron_options().from_str(spec)).map_err(|e| {
-        rlrt_host::error::ScenarioError::from_ron(Path::new("<env argument>"), spec, e)
-    })?;
+    let c: Component<dyn EnvConfig> = with_registry(&registry, || {
+        scenario::ron_options().from_str(spec)
+    })
+    .map_err(|e| rlrt_host::error::ScenarioError::from_ron(Path::new("<env argument>"), spec, e))?;
     let text = scenario::to_ron(&c)
-        .map(|t| t.lines().filter(|l| !l.starts_with("#!")).collect::<Vec<_>>().join(" "))
+        .map(|t| {
+            t.lines()
+                .filter(|l| !l.starts_with("#!"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
         .unwrap_or_else(|_| spec.to_string());
     Ok((c.config, text))
 }
@@ -114,7 +136,10 @@ pub fn play(args: PlayArgs) -> Result<ExitCode> {
         (obs, info, terminated, truncated) = (step.obs, step.info, step.terminated, step.truncated);
     }
     if len < actions.len() as u64 && !args.continue_after_done {
-        tracing::warn!("the episode ended after {len} of {} actions; the rest were not applied", actions.len());
+        tracing::warn!(
+            "the episode ended after {len} of {} actions; the rest were not applied",
+            actions.len()
+        );
     }
     if let Some(path) = &args.obs_out {
         crate::image_out::write(&obs, path)?;

@@ -18,7 +18,13 @@ pub struct PluginsArgs {
 /// Lists every plugin on the search path.
 pub fn list(args: PluginsArgs) -> Result<ExitCode> {
     let dirs = loader::search_path(&args.paths);
-    println!("search path: {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(":"));
+    println!(
+        "search path: {}",
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(":")
+    );
     let builtin = session::builtin_registry();
     println!("\nrlrt (built in)");
     for c in builtin.all_components() {
@@ -26,13 +32,20 @@ pub fn list(args: PluginsArgs) -> Result<ExitCode> {
     }
     let found = loader::discover(&dirs);
     if found.is_empty() {
-        println!("\nno plugins found: build them with `cargo build --release`, or set RLRT_PLUGIN_PATH");
+        println!(
+            "\nno plugins found: build them with `cargo build --release`, or set RLRT_PLUGIN_PATH"
+        );
     }
     for (name, file) in found {
         let mut registry = rlrt_core::Registry::new();
         match loader::load(&name, &file, &mut registry) {
             Ok(p) => {
-                println!("\n{name} — {} {} ({})", p.package, p.version, file.display());
+                println!(
+                    "\n{name} — {} {} ({})",
+                    p.package,
+                    p.version,
+                    file.display()
+                );
                 for kind in Kind::ALL {
                     for c in registry.components(kind) {
                         println!("  {:<11} {:<14} {}", kind.label(), c.name, c.about);

@@ -48,7 +48,10 @@ pub struct Bars {
 impl Bars {
     /// Bars whose labels start with `prefix` (e.g. the repetition).
     pub fn new(prefix: &str) -> Bars {
-        Bars { prefix: prefix.to_string(), bars: Mutex::new(HashMap::new()) }
+        Bars {
+            prefix: prefix.to_string(),
+            bars: Mutex::new(HashMap::new()),
+        }
     }
 }
 

@@ -11,7 +11,9 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Arguments of `rlrt run`.
 #[derive(Args)]
-#[command(after_help = "Examples:\n  rlrt run scenarios/cartpole-random.ron\n  rlrt run scenarios/cartpole-dqn.ron --seed 3 --set stages.train.budget=Steps(20000)\n  rlrt run --resume runs/cartpole-dqn-20261212-101500\n\nCtrl-C finishes the current episode, writes a checkpoint and exits; a second Ctrl-C exits at once.")]
+#[command(
+    after_help = "Examples:\n  rlrt run scenarios/cartpole-random.ron\n  rlrt run scenarios/cartpole-dqn.ron --seed 3 --set stages.train.budget=Steps(20000)\n  rlrt run --resume runs/cartpole-dqn-20261212-101500\n\nCtrl-C finishes the current episode, writes a checkpoint and exits; a second Ctrl-C exits at once."
+)]
 pub struct RunArgs {
     /// The scenario file (RON).
     #[arg(required_unless_present = "resume")]
@@ -56,13 +58,26 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
     if args.print {
         println!("{}", s.scenario.to_ron()?);
     }
-    let plugins: Vec<String> = s.plugins.iter().map(|p| format!("{} {}", p.package, p.version)).collect();
+    let plugins: Vec<String> = s
+        .plugins
+        .iter()
+        .map(|p| format!("{} {}", p.package, p.version))
+        .collect();
     println!(
         "ok: {} — {} stage(s) [{}], plugins: {}",
         args.scenario.display(),
         s.scenario.stages.len(),
-        s.scenario.stages.iter().map(|st| st.name().to_string()).collect::<Vec<_>>().join(", "),
-        if plugins.is_empty() { "none".into() } else { plugins.join(", ") }
+        s.scenario
+            .stages
+            .iter()
+            .map(|st| st.name().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        if plugins.is_empty() {
+            "none".into()
+        } else {
+            plugins.join(", ")
+        }
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -88,16 +103,28 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let (session, dir) = match &args.resume {
         Some(dir) => {
             let run_ron = dir.join("run.ron");
-            let text = std::fs::read_to_string(&run_ron)
-                .with_context(|| format!("{} is not a run directory (no readable run.ron)", dir.display()))?;
+            let text = std::fs::read_to_string(&run_ron).with_context(|| {
+                format!(
+                    "{} is not a run directory (no readable run.ron)",
+                    dir.display()
+                )
+            })?;
             let meta: serde_json::Value = std::fs::read(dir.join("meta.json"))
                 .ok()
                 .and_then(|b| serde_json::from_slice(&b).ok())
                 .unwrap_or_default();
             // Relative plugin paths resolve against the original scenario file.
-            let origin = meta["scenario_file"].as_str().map(PathBuf::from).unwrap_or(run_ron.clone());
-            let origin = if origin.exists() { origin } else { run_ron.clone() };
-            let s = session::open_text(&origin, text).with_context(|| format!("reading {}", run_ron.display()))?;
+            let origin = meta["scenario_file"]
+                .as_str()
+                .map(PathBuf::from)
+                .unwrap_or(run_ron.clone());
+            let origin = if origin.exists() {
+                origin
+            } else {
+                run_ron.clone()
+            };
+            let s = session::open_text(&origin, text)
+                .with_context(|| format!("reading {}", run_ron.display()))?;
             (s, dir.clone())
         }
         None => {
@@ -110,7 +137,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 anyhow::ensure!(reps >= 1, "--reps must be at least 1");
                 s.scenario.repetitions = reps;
             }
-            let dir = args.out.clone().unwrap_or_else(|| rundir::default_dir(Path::new("runs"), &s.scenario.display_name(path)));
+            let dir = args.out.clone().unwrap_or_else(|| {
+                rundir::default_dir(Path::new("runs"), &s.scenario.display_name(path))
+            });
             anyhow::ensure!(
                 !dir.join("run.ron").exists(),
                 "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
@@ -119,14 +148,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
-            let meta = rundir::meta_json(s.scenario.seed, &std::fs::canonicalize(path)?, &s.plugins);
+            let meta =
+                rundir::meta_json(s.scenario.seed, &std::fs::canonicalize(path)?, &s.plugins);
             rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)?;
             (s, dir)
         }
     };
     let scenario = &session.scenario;
     let reps = scenario.repetitions;
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     let jobs = args.jobs.unwrap_or(cores).clamp(1, reps as usize);
     tracing::info!("run directory: {}", dir.display());
     if reps > 1 {
@@ -142,10 +174,16 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 if k >= reps || stop.load(Ordering::SeqCst) {
                     break;
                 }
-                let (rep_dir, prefix) =
-                    if reps == 1 { (dir.clone(), String::new()) } else { (dir.join(format!("rep-{k}")), format!("rep {k}: ")) };
+                let (rep_dir, prefix) = if reps == 1 {
+                    (dir.clone(), String::new())
+                } else {
+                    (dir.join(format!("rep-{k}")), format!("rep {k}: "))
+                };
                 let bars = Bars::new(&prefix);
-                let opts = RunOptions { stop, events: &bars };
+                let opts = RunOptions {
+                    stop,
+                    events: &bars,
+                };
                 let r = runner::run_repetition(scenario, scenario.seed + k, &rep_dir, &opts);
                 results.lock().unwrap().push((k, r));
             });
@@ -164,7 +202,11 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                     unfinished |= !s.completed;
                     println!(
                         "{}stage `{}`: {} ({} episodes, {} env steps, {:.1} s)",
-                        if reps > 1 { format!("rep {k}: ") } else { String::new() },
+                        if reps > 1 {
+                            format!("rep {k}: ")
+                        } else {
+                            String::new()
+                        },
                         s.stage,
                         s.stopped,
                         s.episodes,
@@ -183,10 +225,20 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     }
     println!("run directory: {}", dir.display());
     if unfinished || stop.load(Ordering::SeqCst) {
-        println!("unfinished: continue with `rlrt run --resume {}`", dir.display());
+        println!(
+            "unfinished: continue with `rlrt run --resume {}`",
+            dir.display()
+        );
     }
     match failed {
-        Some(e) => Err(e.context(format!("the run in {} failed; rows already written are kept", dir.display()))),
-        None => Ok(if unfinished { ExitCode::from(3) } else { ExitCode::SUCCESS }),
+        Some(e) => Err(e.context(format!(
+            "the run in {} failed; rows already written are kept",
+            dir.display()
+        ))),
+        None => Ok(if unfinished {
+            ExitCode::from(3)
+        } else {
+            ExitCode::SUCCESS
+        }),
     }
 }

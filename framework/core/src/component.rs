@@ -98,7 +98,11 @@ impl<T: ?Sized + ComponentType> Serialize for Component<T> {
 
 impl<'de, T: ?Sized + ComponentType> Deserialize<'de> for Component<T> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_enum(T::KIND.label(), &[], ComponentVisitor::<T>(std::marker::PhantomData))
+        d.deserialize_enum(
+            T::KIND.label(),
+            &[],
+            ComponentVisitor::<T>(std::marker::PhantomData),
+        )
     }
 }
 
@@ -117,10 +121,18 @@ impl<'de, T: ?Sized + ComponentType> Visitor<'de> for ComponentVisitor<T> {
             .ok_or_else(|| de::Error::custom("internal: no component registry is active"))?;
         let entries = T::entries(registry);
         let Some(entry) = entries.iter().find(|e| e.name == name) else {
-            return Err(de::Error::custom(unknown_component(T::KIND, &name, entries)));
+            return Err(de::Error::custom(unknown_component(
+                T::KIND,
+                &name,
+                entries,
+            )));
         };
         let config = variant.newtype_variant_seed(FactorySeed(entry))?;
-        Ok(Component { name: entry.name, plugin: entry.plugin.clone(), config })
+        Ok(Component {
+            name: entry.name,
+            plugin: entry.plugin.clone(),
+            config,
+        })
     }
 }
 
@@ -135,7 +147,10 @@ fn unknown_component<T: ?Sized>(kind: Kind, name: &str, entries: &[Entry<T>]) ->
             " (the scenario's plugins register no {kind}: add the plugin that provides `{name}` to `plugins: [...]`; `rlrt plugins` lists them)"
         );
     } else {
-        let list: Vec<String> = entries.iter().map(|e| format!("`{}` (plugin `{}`)", e.name, e.plugin)).collect();
+        let list: Vec<String> = entries
+            .iter()
+            .map(|e| format!("`{}` (plugin `{}`)", e.name, e.plugin))
+            .collect();
         msg += &format!(
             " (registered {kind}s: {}; if `{name}` comes from another plugin, add it to `plugins: [...]`)",
             list.join(", ")

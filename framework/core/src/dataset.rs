@@ -46,18 +46,35 @@ fn header(dtype: DType, shape: &[usize], count: u64) -> [u8; HEADER as usize] {
 impl Writer {
     /// Creates `path` for observations of `space` (a `Box` of at most 4 dimensions).
     pub fn create(path: &Path, space: &Space, capacity_hint: u64) -> Result<Writer> {
-        let Space::Box { dtype, shape, .. } = space else { bail!("datasets hold Box observations, got {space:?}") };
-        ensure!(shape.len() <= 4, "datasets hold at most 4-dimensional observations, got {shape:?}");
+        let Space::Box { dtype, shape, .. } = space else {
+            bail!("datasets hold Box observations, got {space:?}")
+        };
+        ensure!(
+            shape.len() <= 4,
+            "datasets hold at most 4-dimensional observations, got {shape:?}"
+        );
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut out = BufWriter::with_capacity(1 << 20, file);
         out.write_all(&header(*dtype, shape, 0))?;
         let _ = capacity_hint;
-        Ok(Writer { path: path.to_path_buf(), out, shape: shape.clone(), dtype: *dtype, count: 0 })
+        Ok(Writer {
+            path: path.to_path_buf(),
+            out,
+            shape: shape.clone(),
+            dtype: *dtype,
+            count: 0,
+        })
     }
 
     /// Appends one observation.
     pub fn push(&mut self, obs: &Obs) -> Result<()> {
-        ensure!(obs.shape == self.shape && obs.dtype() == self.dtype, "dataset {}: frame of shape {:?} in a dataset of {:?}", self.path.display(), obs.shape, self.shape);
+        ensure!(
+            obs.shape == self.shape && obs.dtype() == self.dtype,
+            "dataset {}: frame of shape {:?} in a dataset of {:?}",
+            self.path.display(),
+            obs.shape,
+            self.shape
+        );
         match &obs.data {
             ObsData::U8(v) => self.out.write_all(v)?,
             ObsData::F32(v) => {
@@ -92,12 +109,22 @@ pub struct Reader {
 impl Reader {
     /// Opens `path`, checking its header.
     pub fn open(path: &Path) -> Result<Reader> {
-        let file = File::open(path).with_context(|| format!("opening dataset {}", path.display()))?;
+        let file =
+            File::open(path).with_context(|| format!("opening dataset {}", path.display()))?;
         let mut h = [0u8; HEADER as usize];
-        file.read_exact_at(&mut h, 0).with_context(|| format!("{} is too short to be a dataset", path.display()))?;
-        ensure!(&h[..8] == MAGIC, "{} is not an rlrt dataset (bad magic)", path.display());
+        file.read_exact_at(&mut h, 0)
+            .with_context(|| format!("{} is too short to be a dataset", path.display()))?;
+        ensure!(
+            &h[..8] == MAGIC,
+            "{} is not an rlrt dataset (bad magic)",
+            path.display()
+        );
         let version = u32::from_le_bytes(h[8..12].try_into().unwrap());
-        ensure!(version == VERSION, "{}: dataset format version {version}, this rlrt reads {VERSION}", path.display());
+        ensure!(
+            version == VERSION,
+            "{}: dataset format version {version}, this rlrt reads {VERSION}",
+            path.display()
+        );
         let dtype = match h[12] {
             0 => DType::U8,
             1 => DType::F32,
@@ -106,11 +133,22 @@ impl Reader {
         let ndim = h[13] as usize;
         ensure!(ndim <= 4, "{}: damaged header", path.display());
         let count = u64::from_le_bytes(h[16..24].try_into().unwrap());
-        let shape: Vec<usize> = (0..ndim).map(|i| u64::from_le_bytes(h[24 + 8 * i..32 + 8 * i].try_into().unwrap()) as usize).collect();
-        let reader = Reader { file, shape, dtype, count };
+        let shape: Vec<usize> = (0..ndim)
+            .map(|i| u64::from_le_bytes(h[24 + 8 * i..32 + 8 * i].try_into().unwrap()) as usize)
+            .collect();
+        let reader = Reader {
+            file,
+            shape,
+            dtype,
+            count,
+        };
         let want = HEADER + count * reader.frame_bytes() as u64;
         let have = reader.file.metadata()?.len();
-        ensure!(have >= want, "{}: truncated ({have} bytes, header promises {want}); collect it again", path.display());
+        ensure!(
+            have >= want,
+            "{}: truncated ({have} bytes, header promises {want}); collect it again",
+            path.display()
+        );
         Ok(reader)
     }
 
@@ -144,7 +182,11 @@ impl Reader {
 
     /// Reads the raw bytes of frame `index` into `buf` (resized to fit).
     pub fn read_bytes(&self, index: u64, buf: &mut Vec<u8>) -> Result<()> {
-        ensure!(index < self.count, "frame {index} out of range (dataset has {})", self.count);
+        ensure!(
+            index < self.count,
+            "frame {index} out of range (dataset has {})",
+            self.count
+        );
         let n = self.frame_bytes();
         buf.resize(n, 0);
         self.file.read_exact_at(buf, HEADER + index * n as u64)?;
@@ -157,7 +199,12 @@ impl Reader {
         self.read_bytes(index, &mut buf)?;
         Ok(match self.dtype {
             DType::U8 => Obs::u8(&self.shape, buf),
-            DType::F32 => Obs::f32(&self.shape, buf.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()),
+            DType::F32 => Obs::f32(
+                &self.shape,
+                buf.chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                    .collect(),
+            ),
         })
     }
 }

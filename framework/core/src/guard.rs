@@ -7,7 +7,9 @@
 
 use crate::abstraction::Abstraction;
 use crate::agent::{ActMode, Agent, Metrics, Transition};
-use crate::config::{AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig};
+use crate::config::{
+    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
+};
 use crate::context::{AgentContext, BuildContext, FitContext, ShaperContext};
 use crate::env::{Env, Info, Step};
 use crate::obs::{Action, Obs};
@@ -92,7 +94,10 @@ impl<A: Agent> Agent for Guarded<A> {
         catch(self.name, "learn", || self.inner.learn())
     }
     fn state_metrics(&self) -> Metrics {
-        catch(self.name, "state_metrics", || Ok(self.inner.state_metrics())).unwrap_or_default()
+        catch(self.name, "state_metrics", || {
+            Ok(self.inner.state_metrics())
+        })
+        .unwrap_or_default()
     }
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         catch(self.name, "values", || self.inner.values(batch))

@@ -30,7 +30,9 @@ pub use abstraction::Abstraction;
 pub use agent::{ActMode, Agent, Metrics, Transition};
 pub use bench::BenchRecord;
 pub use component::Component;
-pub use config::{AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig};
+pub use config::{
+    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
+};
 pub use context::{AgentContext, Artifacts, BuildContext, FitContext, Progress, ShaperContext};
 pub use env::{Env, Info, Step};
 pub use obs::{Action, Obs, ObsData};
@@ -46,8 +48,8 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 /// Re-exports for plugin authors: `use rlrt_core::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        ActMode, Action, Agent, AgentConfig, AgentContext, BuildContext, Env, EnvConfig, Info, Obs, Registrar,
-        Result, Space, Step, Transition, Validate,
+        ActMode, Action, Agent, AgentConfig, AgentContext, BuildContext, Env, EnvConfig, Info, Obs,
+        Registrar, Result, Space, Step, Transition, Validate,
     };
     pub use serde::{Deserialize, Serialize};
 }

@@ -52,7 +52,9 @@ impl Cell {
             Cell::Int(v) => out.push_str(&v.to_string()),
             Cell::Float(v) if v.is_finite() => out.push_str(&format!("{v}")),
             Cell::Float(_) | Cell::Empty => {}
-            Cell::Text(s) if s.contains([',', '"', '\n']) => out.push_str(&format!("\"{}\"", s.replace('"', "\"\""))),
+            Cell::Text(s) if s.contains([',', '"', '\n']) => {
+                out.push_str(&format!("\"{}\"", s.replace('"', "\"\"")))
+            }
             Cell::Text(s) => out.push_str(s),
         }
     }
@@ -73,7 +75,9 @@ impl MetricsTable {
         let header = columns.join(",");
         let mut rows = 0;
         if path.exists() {
-            let reader = BufReader::new(File::open(path).with_context(|| format!("reading {}", path.display()))?);
+            let reader = BufReader::new(
+                File::open(path).with_context(|| format!("reading {}", path.display()))?,
+            );
             let mut lines = reader.lines();
             let first = lines.next().transpose()?.unwrap_or_default();
             anyhow::ensure!(
@@ -84,12 +88,22 @@ impl MetricsTable {
             rows = lines.count() as u64;
         } else {
             if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
             }
-            std::fs::write(path, format!("{header}\n")).with_context(|| format!("writing {}", path.display()))?;
+            std::fs::write(path, format!("{header}\n"))
+                .with_context(|| format!("writing {}", path.display()))?;
         }
-        let file = OpenOptions::new().append(true).open(path).with_context(|| format!("opening {}", path.display()))?;
-        Ok(MetricsTable { path: path.to_path_buf(), columns: columns.iter().map(|c| c.to_string()).collect(), file, rows })
+        let file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        Ok(MetricsTable {
+            path: path.to_path_buf(),
+            columns: columns.iter().map(|c| c.to_string()).collect(),
+            file,
+            rows,
+        })
     }
 
     /// Keeps only the first `rows` data rows (used on resume, so no row is duplicated or lost).
@@ -161,7 +175,10 @@ mod tests {
         assert_eq!(t.rows(), 3);
         t.truncate_to(2).unwrap();
         t.append(&[9u64.into(), Cell::Empty]).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "episode,return\n0,0\n1,1.5\n9,\n");
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "episode,return\n0,0\n1,1.5\n9,\n"
+        );
         assert!(MetricsTable::open(&path, &["other"]).is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }

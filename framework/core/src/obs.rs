@@ -24,14 +24,28 @@ pub struct Obs {
 impl Obs {
     /// An f32 observation. Panics if `data.len()` does not match `shape`.
     pub fn f32(shape: &[usize], data: Vec<f32>) -> Obs {
-        assert_eq!(shape.iter().product::<usize>(), data.len(), "Obs::f32: shape/data mismatch");
-        Obs { shape: shape.to_vec(), data: ObsData::F32(data) }
+        assert_eq!(
+            shape.iter().product::<usize>(),
+            data.len(),
+            "Obs::f32: shape/data mismatch"
+        );
+        Obs {
+            shape: shape.to_vec(),
+            data: ObsData::F32(data),
+        }
     }
 
     /// A u8 observation. Panics if `data.len()` does not match `shape`.
     pub fn u8(shape: &[usize], data: Vec<u8>) -> Obs {
-        assert_eq!(shape.iter().product::<usize>(), data.len(), "Obs::u8: shape/data mismatch");
-        Obs { shape: shape.to_vec(), data: ObsData::U8(data) }
+        assert_eq!(
+            shape.iter().product::<usize>(),
+            data.len(),
+            "Obs::u8: shape/data mismatch"
+        );
+        Obs {
+            shape: shape.to_vec(),
+            data: ObsData::U8(data),
+        }
     }
 
     /// Element type.

@@ -32,7 +32,10 @@ pub struct StaticStr {
 impl StaticStr {
     /// Wraps a static string.
     pub const fn new(s: &'static str) -> Self {
-        StaticStr { ptr: s.as_ptr(), len: s.len() }
+        StaticStr {
+            ptr: s.as_ptr(),
+            len: s.len(),
+        }
     }
 
     /// The string.
@@ -40,7 +43,8 @@ impl StaticStr {
     /// # Safety
     /// The declaration must come from a library that is still loaded (plugins never unload).
     pub unsafe fn as_str(&self) -> &'static str {
-        std::str::from_utf8(std::slice::from_raw_parts(self.ptr, self.len)).unwrap_or("<invalid utf-8>")
+        std::str::from_utf8(std::slice::from_raw_parts(self.ptr, self.len))
+            .unwrap_or("<invalid utf-8>")
     }
 }
 
@@ -100,7 +104,10 @@ pub fn declaration_symbol(crate_name: &str) -> String {
 
 /// Runs a plugin's register function inside the plugin: installs the host's tracing dispatcher
 /// (so the plugin's events reach the host's subscriber) and turns a panic into an error.
-pub fn run_register(registrar: &mut Registrar<'_>, register: fn(&mut Registrar<'_>)) -> Result<(), String> {
+pub fn run_register(
+    registrar: &mut Registrar<'_>,
+    register: fn(&mut Registrar<'_>),
+) -> Result<(), String> {
     let _ = tracing::dispatcher::set_global_default(registrar.dispatch().clone());
     tracing::callsite::rebuild_interest_cache();
     // A panic in this plugin comes back to the host as an error (see `guard`); report where it
@@ -127,7 +134,11 @@ macro_rules! export_plugin {
             fn entry(registrar: &mut $crate::Registrar<'_>) -> ::std::result::Result<(), String> {
                 $crate::plugin::run_register(registrar, $register)
             }
-            $crate::plugin::PluginDeclaration::new(env!("CARGO_PKG_NAME"), env!("CARGO_PKG_VERSION"), entry)
+            $crate::plugin::PluginDeclaration::new(
+                env!("CARGO_PKG_NAME"),
+                env!("CARGO_PKG_VERSION"),
+                entry,
+            )
         };
     };
 }

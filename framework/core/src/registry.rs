@@ -5,7 +5,9 @@
 //! factory registered as `CartPole`, which deserialises the config inside the plugin.
 
 use crate::bench::BenchRecord;
-use crate::config::{AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig};
+use crate::config::{
+    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
+};
 use crate::diagnose::improve_serde_message;
 use crate::guard::{catch, Guarded};
 use serde::de::DeserializeOwned;
@@ -28,7 +30,13 @@ pub enum Kind {
 
 impl Kind {
     /// All kinds, in display order.
-    pub const ALL: [Kind; 5] = [Kind::Env, Kind::Wrapper, Kind::Agent, Kind::Shaper, Kind::Abstraction];
+    pub const ALL: [Kind; 5] = [
+        Kind::Env,
+        Kind::Wrapper,
+        Kind::Agent,
+        Kind::Shaper,
+        Kind::Abstraction,
+    ];
 
     /// Lower-case name, as used in messages.
     pub fn label(self) -> &'static str {
@@ -50,7 +58,9 @@ impl fmt::Display for Kind {
 
 /// Deserialises one component's config from the scenario (runs inside the providing plugin).
 pub type Factory<T> = Box<
-    dyn Fn(&mut dyn erased_serde::Deserializer<'_>) -> Result<Box<T>, erased_serde::Error> + Send + Sync,
+    dyn Fn(&mut dyn erased_serde::Deserializer<'_>) -> Result<Box<T>, erased_serde::Error>
+        + Send
+        + Sync,
 >;
 
 /// A benchmark a plugin provides: returns its measured records.
@@ -120,7 +130,12 @@ impl Registry {
     pub fn components(&self, kind: Kind) -> Vec<ComponentInfo> {
         fn infos<T: ?Sized>(kind: Kind, v: &[Entry<T>]) -> Vec<ComponentInfo> {
             v.iter()
-                .map(|e| ComponentInfo { kind, name: e.name, about: e.about, plugin: e.plugin.clone() })
+                .map(|e| ComponentInfo {
+                    kind,
+                    name: e.name,
+                    about: e.about,
+                    plugin: e.plugin.clone(),
+                })
                 .collect()
         }
         match kind {
@@ -147,11 +162,13 @@ where
     Box::new(move |de| {
         use serde::de::Error;
         let parsed = catch(name, "deserialize", || {
-            Ok(erased_serde::deserialize::<C>(de).map_err(|e| improve_serde_message(&e.to_string())))
+            Ok(erased_serde::deserialize::<C>(de)
+                .map_err(|e| improve_serde_message(&e.to_string())))
         })
         .map_err(|e| erased_serde::Error::custom(e.to_string()))?;
         let config = parsed.map_err(erased_serde::Error::custom)?;
-        let checked = catch(name, "validate", || Ok(config.validate())).map_err(|e| erased_serde::Error::custom(e.to_string()))?;
+        let checked = catch(name, "validate", || Ok(config.validate()))
+            .map_err(|e| erased_serde::Error::custom(e.to_string()))?;
         checked.map_err(|msg| erased_serde::Error::custom(format!("invalid `{name}`: {msg}")))?;
         Ok(boxed(Guarded::new(name, config)))
     })
@@ -167,7 +184,11 @@ pub struct Registrar<'a> {
 impl<'a> Registrar<'a> {
     /// A registrar that adds to `registry` on behalf of `plugin`. Called by the host.
     pub fn new(registry: &'a mut Registry, plugin: &str, dispatch: tracing::Dispatch) -> Self {
-        Registrar { registry, plugin: plugin.to_string(), dispatch }
+        Registrar {
+            registry,
+            plugin: plugin.to_string(),
+            dispatch,
+        }
     }
 
     /// The host's tracing dispatcher (installed by [`crate::export_plugin!`] before registering).
@@ -186,7 +207,12 @@ impl<'a> Registrar<'a> {
         C: EnvConfig + DeserializeOwned + 'static,
     {
         let factory = factory::<C, dyn EnvConfig>(name, |g| Box::new(g));
-        self.registry.envs.push(Entry { name, about, plugin: self.plugin.clone(), factory });
+        self.registry.envs.push(Entry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            factory,
+        });
         self
     }
 
@@ -196,7 +222,12 @@ impl<'a> Registrar<'a> {
         C: WrapperConfig + DeserializeOwned + 'static,
     {
         let factory = factory::<C, dyn WrapperConfig>(name, |g| Box::new(g));
-        self.registry.wrappers.push(Entry { name, about, plugin: self.plugin.clone(), factory });
+        self.registry.wrappers.push(Entry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            factory,
+        });
         self
     }
 
@@ -206,7 +237,12 @@ impl<'a> Registrar<'a> {
         C: AgentConfig + DeserializeOwned + 'static,
     {
         let factory = factory::<C, dyn AgentConfig>(name, |g| Box::new(g));
-        self.registry.agents.push(Entry { name, about, plugin: self.plugin.clone(), factory });
+        self.registry.agents.push(Entry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            factory,
+        });
         self
     }
 
@@ -216,7 +252,12 @@ impl<'a> Registrar<'a> {
         C: ShaperConfig + DeserializeOwned + 'static,
     {
         let factory = factory::<C, dyn ShaperConfig>(name, |g| Box::new(g));
-        self.registry.shapers.push(Entry { name, about, plugin: self.plugin.clone(), factory });
+        self.registry.shapers.push(Entry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            factory,
+        });
         self
     }
 
@@ -226,7 +267,12 @@ impl<'a> Registrar<'a> {
         C: AbstractionConfig + DeserializeOwned + 'static,
     {
         let factory = factory::<C, dyn AbstractionConfig>(name, |g| Box::new(g));
-        self.registry.abstractions.push(Entry { name, about, plugin: self.plugin.clone(), factory });
+        self.registry.abstractions.push(Entry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            factory,
+        });
         self
     }
 
@@ -238,7 +284,12 @@ impl<'a> Registrar<'a> {
         run: fn() -> crate::Result<Vec<BenchRecord>>,
     ) -> &mut Self {
         let guarded: Benchmark = Box::new(move || catch(name, "benchmark", run));
-        self.registry.benchmarks.push(BenchEntry { name, about, plugin: self.plugin.clone(), run: guarded });
+        self.registry.benchmarks.push(BenchEntry {
+            name,
+            about,
+            plugin: self.plugin.clone(),
+            run: guarded,
+        });
         self
     }
 }

@@ -32,12 +32,22 @@ pub enum Space {
 impl Space {
     /// A `Box` of bytes in `0..=255` (images).
     pub fn pixels(shape: &[usize]) -> Space {
-        Space::Box { dtype: DType::U8, shape: shape.to_vec(), low: 0.0, high: 255.0 }
+        Space::Box {
+            dtype: DType::U8,
+            shape: shape.to_vec(),
+            low: 0.0,
+            high: 255.0,
+        }
     }
 
     /// A `Box` of unbounded f32 values.
     pub fn vector(shape: &[usize]) -> Space {
-        Space::Box { dtype: DType::F32, shape: shape.to_vec(), low: f32::NEG_INFINITY, high: f32::INFINITY }
+        Space::Box {
+            dtype: DType::F32,
+            shape: shape.to_vec(),
+            low: f32::NEG_INFINITY,
+            high: f32::INFINITY,
+        }
     }
 
     /// The shape of a `Box` (empty for `Discrete`).

@@ -7,11 +7,17 @@ use serde::{Deserialize, Serialize};
 
 /// Registers the built-in components.
 pub fn register(r: &mut Registrar<'_>) {
-    r.wrapper::<ActionRepeat>("ActionRepeat", "repeat each action n times, summing rewards")
-        .wrapper::<TimeLimit>("TimeLimit", "truncate episodes after n steps")
-        .wrapper::<Grayscale>("Grayscale", "RGB [H, W, 3] to luminance [H, W]")
-        .wrapper::<Resize>("Resize", "resize images to (height, width) by area averaging")
-        .wrapper::<FrameStack>("FrameStack", "stack the last k observations into [k, ...]");
+    r.wrapper::<ActionRepeat>(
+        "ActionRepeat",
+        "repeat each action n times, summing rewards",
+    )
+    .wrapper::<TimeLimit>("TimeLimit", "truncate episodes after n steps")
+    .wrapper::<Grayscale>("Grayscale", "RGB [H, W, 3] to luminance [H, W]")
+    .wrapper::<Resize>(
+        "Resize",
+        "resize images to (height, width) by area averaging",
+    )
+    .wrapper::<FrameStack>("FrameStack", "stack the last k observations into [k, ...]");
 }
 
 /// `ActionRepeat(n)`: repeat each action `n` times.
@@ -20,7 +26,9 @@ pub struct ActionRepeat(pub usize);
 
 impl Validate for ActionRepeat {
     fn validate(&self) -> std::result::Result<(), String> {
-        (self.0 >= 1).then_some(()).ok_or_else(|| "the repeat count must be at least 1".into())
+        (self.0 >= 1)
+            .then_some(())
+            .ok_or_else(|| "the repeat count must be at least 1".into())
     }
 }
 
@@ -36,7 +44,9 @@ pub struct TimeLimit(pub usize);
 
 impl Validate for TimeLimit {
     fn validate(&self) -> std::result::Result<(), String> {
-        (self.0 >= 1).then_some(()).ok_or_else(|| "the step limit must be at least 1".into())
+        (self.0 >= 1)
+            .then_some(())
+            .ok_or_else(|| "the step limit must be at least 1".into())
     }
 }
 
@@ -54,7 +64,10 @@ macro_rules! transform_wrapper {
                 let t = self.transform(ctx)?.expect("a transform");
                 Ok(Box::new(TransformObservation::new(env, t)?))
             }
-            fn transform(&self, _: &BuildContext<'_>) -> Result<Option<Box<dyn ObservationTransform>>> {
+            fn transform(
+                &self,
+                _: &BuildContext<'_>,
+            ) -> Result<Option<Box<dyn ObservationTransform>>> {
                 let $c = self;
                 Ok(Some(Box::new($make)))
             }
@@ -76,7 +89,9 @@ pub struct Resize(pub usize, pub usize);
 
 impl Validate for Resize {
     fn validate(&self) -> std::result::Result<(), String> {
-        (self.0 > 0 && self.1 > 0).then_some(()).ok_or_else(|| "height and width must be positive".into())
+        (self.0 > 0 && self.1 > 0)
+            .then_some(())
+            .ok_or_else(|| "height and width must be positive".into())
     }
 }
 transform_wrapper!(Resize, |c| wrappers::Resize::new(c.0, c.1)?);
@@ -87,7 +102,9 @@ pub struct FrameStack(pub usize);
 
 impl Validate for FrameStack {
     fn validate(&self) -> std::result::Result<(), String> {
-        (self.0 >= 1).then_some(()).ok_or_else(|| "k must be at least 1".into())
+        (self.0 >= 1)
+            .then_some(())
+            .ok_or_else(|| "k must be at least 1".into())
     }
 }
 transform_wrapper!(FrameStack, |c| wrappers::FrameStack::new(c.0)?);
@@ -107,7 +124,11 @@ mod tests {
     #[test]
     fn wrappers_parse_and_print_back() {
         let mut reg = Registry::new();
-        register(&mut Registrar::new(&mut reg, "rlrt", tracing::Dispatch::none()));
+        register(&mut Registrar::new(
+            &mut reg,
+            "rlrt",
+            tracing::Dispatch::none(),
+        ));
         let text = "(view: [ActionRepeat(3), Grayscale(), Resize(64, 64), FrameStack(4)])";
         let v: Views = with_registry(&reg, || ron_options().from_str(text)).unwrap();
         assert_eq!(v.view.len(), 4);
@@ -123,7 +144,13 @@ mod tests {
         println!("{back}");
         let again: Views = with_registry(&reg, || ron_options().from_str(&back)).unwrap();
         assert_eq!(again.view.len(), 4);
-        let err = with_registry(&reg, || ron_options().from_str::<Views>("(view: [Greyscale()])")).unwrap_err();
-        assert!(err.to_string().contains("did you mean `Grayscale`"), "{err}");
+        let err = with_registry(&reg, || {
+            ron_options().from_str::<Views>("(view: [Greyscale()])")
+        })
+        .unwrap_err();
+        assert!(
+            err.to_string().contains("did you mean `Grayscale`"),
+            "{err}"
+        );
     }
 }

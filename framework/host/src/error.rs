@@ -42,8 +42,17 @@ impl ScenarioError {
     pub fn from_ron(file: &Path, text: &str, e: ron::error::SpannedError) -> ScenarioError {
         let (line, col) = (e.span.start.line.max(1), e.span.start.col.max(1));
         let src = text.lines().nth(line - 1).unwrap_or("");
-        let excerpt = format!("  {line:>4} | {src}\n       | {}^", " ".repeat(col.saturating_sub(1)));
+        let excerpt = format!(
+            "  {line:>4} | {src}\n       | {}^",
+            " ".repeat(col.saturating_sub(1))
+        );
         let message = rlrt_core::diagnose::improve_serde_message(&e.code.to_string());
-        ScenarioError::Parse { file: file.to_path_buf(), line, col, message, excerpt }
+        ScenarioError::Parse {
+            file: file.to_path_buf(),
+            line,
+            col,
+            message,
+            excerpt,
+        }
     }
 }

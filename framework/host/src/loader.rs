@@ -80,7 +80,10 @@ pub fn search_path(extra: &[PathBuf]) -> Vec<PathBuf> {
     if let Some(env) = std::env::var_os("RLRT_PLUGIN_PATH") {
         dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
     }
-    if let Some(exe_dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf)) {
+    if let Some(exe_dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
         dirs.push(exe_dir.join("deps"));
         dirs.insert(dirs.len() - 1, exe_dir);
     }
@@ -128,7 +131,11 @@ pub fn find(name: &str, dirs: &[PathBuf]) -> Result<Vec<PathBuf>, PluginError> {
     Err(PluginError::NotFound {
         name: name.to_string(),
         candidates: candidates.join(" or "),
-        dirs: dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "),
+        dirs: dirs
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         hint,
     })
 }
@@ -138,12 +145,21 @@ pub fn discover(dirs: &[PathBuf]) -> Vec<(String, PathBuf)> {
     let (pre, suf) = (std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);
     let mut found: Vec<(String, PathBuf)> = Vec::new();
     for d in dirs {
-        let Ok(rd) = std::fs::read_dir(d) else { continue };
+        let Ok(rd) = std::fs::read_dir(d) else {
+            continue;
+        };
         let mut files: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
         files.sort();
         for f in files {
-            let Some(file_name) = f.file_name().and_then(|n| n.to_str()) else { continue };
-            let Some(stem) = file_name.strip_prefix(pre).and_then(|s| s.strip_suffix(suf)) else { continue };
+            let Some(file_name) = f.file_name().and_then(|n| n.to_str()) else {
+                continue;
+            };
+            let Some(stem) = file_name
+                .strip_prefix(pre)
+                .and_then(|s| s.strip_suffix(suf))
+            else {
+                continue;
+            };
             // Hashed names (`libserde_derive-1a2b….so`) are cargo's build intermediates, not plugins.
             if stem.contains('-') {
                 continue;
@@ -160,8 +176,12 @@ pub fn discover(dirs: &[PathBuf]) -> Vec<(String, PathBuf)> {
 /// The library crate name of a plugin file (`librlrt_cartpole.so` → `rlrt_cartpole`).
 fn crate_name(file: &Path) -> String {
     let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    let stem = name.strip_prefix(std::env::consts::DLL_PREFIX).unwrap_or(name);
-    let stem = stem.strip_suffix(std::env::consts::DLL_SUFFIX).unwrap_or(stem);
+    let stem = name
+        .strip_prefix(std::env::consts::DLL_PREFIX)
+        .unwrap_or(name);
+    let stem = stem
+        .strip_suffix(std::env::consts::DLL_SUFFIX)
+        .unwrap_or(stem);
     stem.to_string()
 }
 
@@ -170,11 +190,22 @@ pub fn load(name: &str, file: &Path, registry: &mut Registry) -> Result<LoadedPl
     let declaration = open_and_check(file)?;
     // SAFETY: the declaration passed every check, so its layout and strings are this host's.
     let (package, version) = unsafe { (declaration.name.as_str(), declaration.version.as_str()) };
-    let mut registrar = Registrar::new(registry, name, tracing::dispatcher::get_default(|d| d.clone()));
-    (declaration.register)(&mut registrar)
-        .map_err(|message| PluginError::Register { file: file.to_path_buf(), message })?;
+    let mut registrar = Registrar::new(
+        registry,
+        name,
+        tracing::dispatcher::get_default(|d| d.clone()),
+    );
+    (declaration.register)(&mut registrar).map_err(|message| PluginError::Register {
+        file: file.to_path_buf(),
+        message,
+    })?;
     tracing::debug!(plugin = name, file = %file.display(), "loaded plugin");
-    Ok(LoadedPlugin { name: name.to_string(), package: package.into(), version: version.into(), file: file.to_path_buf() })
+    Ok(LoadedPlugin {
+        name: name.to_string(),
+        package: package.into(),
+        version: version.into(),
+        file: file.to_path_buf(),
+    })
 }
 
 /// Opens the library (never to be closed) and checks its declaration field by field.
@@ -189,9 +220,18 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
     // SAFETY: we only take the symbol's address; it is read as raw bytes until checked.
     let ptr: *const u8 = match unsafe { lib.get::<*const u8>(symbol.as_bytes()) } {
         Ok(sym) => *sym as *const u8,
-        Err(_) => return Err(PluginError::NotAPlugin { file: file.to_path_buf(), symbol }),
+        Err(_) => {
+            return Err(PluginError::NotAPlugin {
+                file: file.to_path_buf(),
+                symbol,
+            })
+        }
     };
-    let mismatch = |what: String, fix: &str| PluginError::Mismatch { file: file.to_path_buf(), what, fix: fix.into() };
+    let mismatch = |what: String, fix: &str| PluginError::Mismatch {
+        file: file.to_path_buf(),
+        what,
+        fix: fix.into(),
+    };
     let rebuild = "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
                    (in this workspace: `cargo build --release`; out of tree: `cargo build --release` in the plugin's \
                    directory, with its rlrt-core path dependency pointing at this checkout)";
@@ -203,7 +243,10 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
         (magic, version, size)
     };
     if magic != MAGIC {
-        return Err(mismatch(format!("`{symbol}` does not start with the rlrt magic number"), rebuild));
+        return Err(mismatch(
+            format!("`{symbol}` does not start with the rlrt magic number"),
+            rebuild,
+        ));
     }
     if version != DECLARATION_VERSION || size as usize != std::mem::size_of::<PluginDeclaration>() {
         return Err(mismatch(
@@ -220,13 +263,24 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
     let field = |s: &rlrt_core::plugin::StaticStr| unsafe { s.as_str() };
     let checks = [
         ("rustc", field(&decl.rustc), plugin::RUSTC_VERSION),
-        ("framework version", field(&decl.framework_version), plugin::FRAMEWORK_VERSION),
+        (
+            "framework version",
+            field(&decl.framework_version),
+            plugin::FRAMEWORK_VERSION,
+        ),
         ("build profile", field(&decl.profile), plugin::BUILD_PROFILE),
-        ("framework ABI fingerprint", field(&decl.abi_fingerprint), plugin::ABI_FINGERPRINT),
+        (
+            "framework ABI fingerprint",
+            field(&decl.abi_fingerprint),
+            plugin::ABI_FINGERPRINT,
+        ),
     ];
     for (what, theirs, ours) in checks {
         if theirs != ours {
-            return Err(mismatch(format!("{what} differs: plugin has `{theirs}`, rlrt has `{ours}`"), rebuild));
+            return Err(mismatch(
+                format!("{what} differs: plugin has `{theirs}`, rlrt has `{ours}`"),
+                rebuild,
+            ));
         }
     }
     Ok(decl)

@@ -9,14 +9,20 @@ use anyhow::{bail, Context, Result};
 pub fn apply(text: &str, sets: &[String]) -> Result<String> {
     let mut text = text.to_string();
     for set in sets {
-        let (path, value) = set.split_once('=').with_context(|| format!("`--set {set}`: expected PATH=VALUE"))?;
-        text = apply_one(&text, path.trim(), value.trim()).with_context(|| format!("`--set {set}`"))?;
+        let (path, value) = set
+            .split_once('=')
+            .with_context(|| format!("`--set {set}`: expected PATH=VALUE"))?;
+        text = apply_one(&text, path.trim(), value.trim())
+            .with_context(|| format!("`--set {set}`"))?;
     }
     Ok(text)
 }
 
 fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
-    let mut scanner = Scanner { s: text.as_bytes(), i: 0 };
+    let mut scanner = Scanner {
+        s: text.as_bytes(),
+        i: 0,
+    };
     scanner.skip_attributes();
     let root = scanner.value().context("the scenario is not valid RON")?;
     let segments: Vec<&str> = path.split('.').collect();
@@ -36,14 +42,26 @@ fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
             Kind::List(items) => {
                 let found = match seg.parse::<usize>() {
                     Ok(i) => items.get(i),
-                    Err(_) => items.iter().find(|it| it.field("name").is_some_and(|n| n.text(text) == format!("\"{seg}\""))),
+                    Err(_) => items.iter().find(|it| {
+                        it.field("name")
+                            .is_some_and(|n| n.text(text) == format!("\"{seg}\""))
+                    }),
                 };
-                node = found.with_context(|| format!("no element `{seg}` in `{}`", segments[..depth].join(".")))?;
+                node = found.with_context(|| {
+                    format!("no element `{seg}` in `{}`", segments[..depth].join("."))
+                })?;
             }
-            Kind::Atom => bail!("`{}` is a plain value, it has no `{seg}`", segments[..depth].join(".")),
+            Kind::Atom => bail!(
+                "`{}` is a plain value, it has no `{seg}`",
+                segments[..depth].join(".")
+            ),
         }
     }
-    Ok(format!("{}{value}{}", &text[..node.start], &text[node.end..]))
+    Ok(format!(
+        "{}{value}{}",
+        &text[..node.start],
+        &text[node.end..]
+    ))
 }
 
 /// A RON value's extent in the text.
@@ -91,7 +109,10 @@ impl Scanner<'_> {
                 }
             } else if self.s[self.i..].starts_with(b"/*") {
                 let rest = &self.s[self.i + 2..];
-                self.i += 2 + rest.windows(2).position(|w| w == b"*/").map_or(rest.len(), |p| p + 2);
+                self.i += 2 + rest
+                    .windows(2)
+                    .position(|w| w == b"*/")
+                    .map_or(rest.len(), |p| p + 2);
             } else {
                 return;
             }
@@ -115,7 +136,10 @@ impl Scanner<'_> {
 
     fn ident(&mut self) -> Option<String> {
         let start = self.i;
-        while self.peek().is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_') {
+        while self
+            .peek()
+            .is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_')
+        {
             self.i += 1;
         }
         (self.i > start).then(|| String::from_utf8_lossy(&self.s[start..self.i]).into_owned())
@@ -135,7 +159,12 @@ impl Scanner<'_> {
                         break;
                     }
                 }
-                Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+                Ok(Node {
+                    start,
+                    end: self.i,
+                    open: start,
+                    kind: Kind::Atom,
+                })
             }
             Some(b'[') => {
                 self.i += 1;
@@ -152,11 +181,21 @@ impl Scanner<'_> {
                         self.i += 1;
                     }
                 }
-                Ok(Node { start, end: self.i, open: start, kind: Kind::List(items) })
+                Ok(Node {
+                    start,
+                    end: self.i,
+                    open: start,
+                    kind: Kind::List(items),
+                })
             }
             Some(b'{') => {
                 let end = self.skip_balanced(b'{', b'}')?;
-                Ok(Node { start, end, open: start, kind: Kind::Atom })
+                Ok(Node {
+                    start,
+                    end,
+                    open: start,
+                    kind: Kind::Atom,
+                })
             }
             Some(b'(') => self.parens(start),
             Some(c) if c.is_ascii_alphabetic() || c == b'_' => {
@@ -164,14 +203,26 @@ impl Scanner<'_> {
                 if self.peek() == Some(b'(') {
                     self.parens(start)
                 } else {
-                    Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+                    Ok(Node {
+                        start,
+                        end: self.i,
+                        open: start,
+                        kind: Kind::Atom,
+                    })
                 }
             }
             Some(_) => {
-                while self.peek().is_some_and(|c| !matches!(c, b',' | b')' | b']' | b'}') && !c.is_ascii_whitespace()) {
+                while self.peek().is_some_and(|c| {
+                    !matches!(c, b',' | b')' | b']' | b'}') && !c.is_ascii_whitespace()
+                }) {
                     self.i += 1;
                 }
-                Ok(Node { start, end: self.i, open: start, kind: Kind::Atom })
+                Ok(Node {
+                    start,
+                    end: self.i,
+                    open: start,
+                    kind: Kind::Atom,
+                })
             }
             None => bail!("unexpected end of input"),
         }
@@ -209,7 +260,12 @@ impl Scanner<'_> {
             self.skip_ws();
             if self.peek() == Some(b')') {
                 self.i += 1;
-                return Ok(Node { start, end: self.i, open, kind: Kind::Struct(fields) });
+                return Ok(Node {
+                    start,
+                    end: self.i,
+                    open,
+                    kind: Kind::Struct(fields),
+                });
             }
             let key_start = self.i;
             let key = self.ident();
@@ -228,7 +284,12 @@ impl Scanner<'_> {
                     let _ = key_start;
                     self.i = save;
                     let end = self.skip_balanced(b'(', b')')?;
-                    return Ok(Node { start, end, open, kind: Kind::Atom });
+                    return Ok(Node {
+                        start,
+                        end,
+                        open,
+                        kind: Kind::Atom,
+                    });
                 }
             }
         }
@@ -250,11 +311,28 @@ Scenario(
 
     #[test]
     fn replaces_and_inserts_fields() {
-        let t = apply(SCENARIO, &["stages.train.budget=Episodes(3)".into(), "env.max_steps=10".into()]).unwrap();
-        assert!(t.contains("budget: Episodes(3)") && t.contains("CartPole(max_steps: 10)"), "{t}");
+        let t = apply(
+            SCENARIO,
+            &[
+                "stages.train.budget=Episodes(3)".into(),
+                "env.max_steps=10".into(),
+            ],
+        )
+        .unwrap();
+        assert!(
+            t.contains("budget: Episodes(3)") && t.contains("CartPole(max_steps: 10)"),
+            "{t}"
+        );
         let t = apply(SCENARIO, &["seed=7".into(), "stages.0.agent.foo=1".into()]).unwrap();
-        assert!(t.contains("Scenario(seed: 7,") && t.contains("Random(foo: 1, )"), "{t}");
-        assert_eq!(t.lines().count(), SCENARIO.lines().count(), "lines keep their numbers");
+        assert!(
+            t.contains("Scenario(seed: 7,") && t.contains("Random(foo: 1, )"),
+            "{t}"
+        );
+        assert_eq!(
+            t.lines().count(),
+            SCENARIO.lines().count(),
+            "lines keep their numbers"
+        );
         assert!(apply(SCENARIO, &["stages.nope.budget=1".into()]).is_err());
         assert!(apply(SCENARIO, &["novalue".into()]).is_err());
     }

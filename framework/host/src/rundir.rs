@@ -8,7 +8,11 @@ use std::time::SystemTime;
 /// `runs/<name>-<UTC timestamp>` under `base`.
 pub fn default_dir(base: &Path, name: &str) -> PathBuf {
     let stamp = humantime::format_rfc3339_seconds(SystemTime::now()).to_string();
-    let stamp: String = stamp.chars().filter(|c| c.is_ascii_digit() || *c == 'T').collect::<String>().replace('T', "-");
+    let stamp: String = stamp
+        .chars()
+        .filter(|c| c.is_ascii_digit() || *c == 'T')
+        .collect::<String>()
+        .replace('T', "-");
     base.join(format!("{name}-{stamp}"))
 }
 
@@ -16,10 +20,12 @@ pub fn default_dir(base: &Path, name: &str) -> PathBuf {
 pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     use std::io::Write;
     let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    let mut f =
+        std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
     f.write_all(contents)?;
     f.sync_all()?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
@@ -27,7 +33,12 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
 pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> serde_json::Value {
     let commit = std::process::Command::new("git")
         .args(["rev-parse", "HEAD"])
-        .current_dir(scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")))
+        .current_dir(
+            scenario_file
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new(".")),
+        )
         .output()
         .ok()
         .filter(|o| o.status.success())

@@ -6,17 +6,19 @@
 //! `status.json` saying it completed is skipped on resume; an unfinished one continues from its
 //! checkpoint, with its tables truncated to the checkpoint's row counts.
 
-use rlrt_core::dataset;
-use crate::scenario::{Budget, CollectPolicy, CollectStage, Eval, FitStage, Scenario, Stage, TrainStage};
+use crate::scenario::{
+    Budget, CollectPolicy, CollectStage, Eval, FitStage, Scenario, Stage, TrainStage,
+};
 use crate::seed;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rlrt_core::context::NoProgress;
+use rlrt_core::dataset;
 use rlrt_core::metrics::MetricsTable;
 use rlrt_core::wrappers::ObservationTransform;
 use rlrt_core::{
-    ActMode, Action, Agent, AgentContext, Artifacts, BuildContext, Env, FitContext, Metrics, Obs, Progress,
-    ShapeInput, ShaperContext, Space, Transition,
+    ActMode, Action, Agent, AgentContext, Artifacts, BuildContext, Env, FitContext, Metrics, Obs,
+    Progress, ShapeInput, ShaperContext, Space, Transition,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -24,11 +26,29 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Columns of `episodes.csv`.
-pub const EPISODE_COLUMNS: [&str; 10] =
-    ["episode", "env_steps", "wall_time_s", "return", "length", "shaped_return", "loss", "epsilon", "mean_q", "steps_per_s"];
+pub const EPISODE_COLUMNS: [&str; 10] = [
+    "episode",
+    "env_steps",
+    "wall_time_s",
+    "return",
+    "length",
+    "shaped_return",
+    "loss",
+    "epsilon",
+    "mean_q",
+    "steps_per_s",
+];
 /// Columns of `eval.csv`.
-pub const EVAL_COLUMNS: [&str; 8] =
-    ["episode", "env_steps", "wall_time_s", "mean_return", "std_return", "min_return", "max_return", "mean_length"];
+pub const EVAL_COLUMNS: [&str; 8] = [
+    "episode",
+    "env_steps",
+    "wall_time_s",
+    "mean_return",
+    "std_return",
+    "min_return",
+    "max_return",
+    "mean_length",
+];
 
 /// What the runner reports while it works (the CLI draws progress bars from it).
 pub trait Events: Sync {
@@ -80,9 +100,18 @@ struct Progressed {
 }
 
 /// Runs every stage of one repetition of `scenario` (seeded `seed`) into `dir`.
-pub fn run_repetition(scenario: &Scenario, seed: u64, dir: &Path, opts: &RunOptions<'_>) -> Result<Vec<StageStatus>> {
+pub fn run_repetition(
+    scenario: &Scenario,
+    seed: u64,
+    dir: &Path,
+    opts: &RunOptions<'_>,
+) -> Result<Vec<StageStatus>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let artifacts = RunArtifacts { scenario, dir: dir.to_path_buf(), seed };
+    let artifacts = RunArtifacts {
+        scenario,
+        dir: dir.to_path_buf(),
+        seed,
+    };
     let mut statuses = Vec::new();
     for (index, stage) in scenario.stages.iter().enumerate() {
         let stage_dir = dir.join(stage.name());
@@ -91,14 +120,18 @@ pub fn run_repetition(scenario: &Scenario, seed: u64, dir: &Path, opts: &RunOpti
             statuses.push(done);
             continue;
         }
-        std::fs::create_dir_all(&stage_dir).with_context(|| format!("creating {}", stage_dir.display()))?;
+        std::fs::create_dir_all(&stage_dir)
+            .with_context(|| format!("creating {}", stage_dir.display()))?;
         let stage_seed = seed::stage_seed(seed, index);
         let status = match stage {
             Stage::Train(t) => train(scenario, t, stage_seed, &stage_dir, &artifacts, opts)?,
             Stage::Collect(c) => collect(scenario, c, stage_seed, &stage_dir, &artifacts, opts)?,
             Stage::Fit(f) => fit(f, stage_seed, &stage_dir, &artifacts, opts)?,
         };
-        crate::rundir::write_atomic(&stage_dir.join("status.json"), &serde_json::to_vec_pretty(&status)?)?;
+        crate::rundir::write_atomic(
+            &stage_dir.join("status.json"),
+            &serde_json::to_vec_pretty(&status)?,
+        )?;
         opts.events.stage_finished(stage.name(), &status.stopped);
         let completed = status.completed;
         statuses.push(status);
@@ -115,7 +148,9 @@ fn read_status(stage_dir: &Path) -> Result<Option<StageStatus>> {
         return Ok(None);
     }
     let text = std::fs::read_to_string(&p)?;
-    Ok(Some(serde_json::from_str(&text).with_context(|| format!("{} is damaged", p.display()))?))
+    Ok(Some(
+        serde_json::from_str(&text).with_context(|| format!("{} is damaged", p.display()))?,
+    ))
 }
 
 /// Earlier stages' outputs of one repetition.
@@ -143,21 +178,46 @@ impl Artifacts for RunArtifacts<'_> {
     }
 
     fn abstraction(&self, stage: &str) -> Result<Box<dyn rlrt_core::Abstraction>> {
-        let (index, Stage::Fit(fit)) = self.stage(stage)? else { bail!("stage `{stage}` is not a `Fit` stage") };
+        let (index, Stage::Fit(fit)) = self.stage(stage)? else {
+            bail!("stage `{stage}` is not a `Fit` stage")
+        };
         let dir = self.dir.join(stage);
-        let ctx = BuildContext { seed: seed::stage_seed(self.seed, index), stage_dir: &dir, artifacts: self, progress: &NoProgress };
-        fit.model.load(&dir, &ctx).with_context(|| format!("loading the abstraction fitted by stage `{stage}`"))
+        let ctx = BuildContext {
+            seed: seed::stage_seed(self.seed, index),
+            stage_dir: &dir,
+            artifacts: self,
+            progress: &NoProgress,
+        };
+        fit.model
+            .load(&dir, &ctx)
+            .with_context(|| format!("loading the abstraction fitted by stage `{stage}`"))
     }
 
     fn agent(&self, stage: &str) -> Result<Box<dyn Agent>> {
-        let (index, Stage::Train(t)) = self.stage(stage)? else { bail!("stage `{stage}` is not a `Train` stage") };
+        let (index, Stage::Train(t)) = self.stage(stage)? else {
+            bail!("stage `{stage}` is not a `Train` stage")
+        };
         let dir = self.dir.join(stage);
-        let ctx = BuildContext { seed: seed::stage_seed(self.seed, index), stage_dir: &dir, artifacts: self, progress: &NoProgress };
+        let ctx = BuildContext {
+            seed: seed::stage_seed(self.seed, index),
+            stage_dir: &dir,
+            artifacts: self,
+            progress: &NoProgress,
+        };
         let pipeline = Pipeline::build(self.scenario, &t.view, &ctx)?;
         let mut agent = build_agent(t, &pipeline, &ctx)?;
         let ckpt = dir.join("checkpoint").join("agent");
-        anyhow::ensure!(ckpt.exists(), "stage `{stage}` has no checkpoint at {}: run it first", ckpt.display());
-        agent.load(&ckpt).with_context(|| format!("loading the agent of stage `{stage}` from {}", ckpt.display()))?;
+        anyhow::ensure!(
+            ckpt.exists(),
+            "stage `{stage}` has no checkpoint at {}: run it first",
+            ckpt.display()
+        );
+        agent.load(&ckpt).with_context(|| {
+            format!(
+                "loading the agent of stage `{stage}` from {}",
+                ckpt.display()
+            )
+        })?;
         Ok(agent)
     }
 }
@@ -182,7 +242,10 @@ impl Pipeline {
         view: &[rlrt_core::Component<dyn rlrt_core::WrapperConfig>],
         ctx: &BuildContext<'_>,
     ) -> Result<Pipeline> {
-        let mut env = scenario.env.build(ctx).with_context(|| format!("building env `{}`", scenario.env.name))?;
+        let mut env = scenario
+            .env
+            .build(ctx)
+            .with_context(|| format!("building env `{}`", scenario.env.name))?;
         let mut transforms = Vec::new();
         for w in view {
             match w.transform(ctx)? {
@@ -190,9 +253,14 @@ impl Pipeline {
                 None => {
                     // A dynamics wrapper: transforms before it become part of the shared env.
                     for (name, t) in transforms.drain(..) {
-                        env = Box::new(rlrt_core::wrappers::TransformObservation::new(env, t).with_context(|| format!("wrapper `{name}`"))?);
+                        env = Box::new(
+                            rlrt_core::wrappers::TransformObservation::new(env, t)
+                                .with_context(|| format!("wrapper `{name}`"))?,
+                        );
                     }
-                    env = w.wrap(env, ctx).with_context(|| format!("wrapper `{}`", w.name))?;
+                    env = w
+                        .wrap(env, ctx)
+                        .with_context(|| format!("wrapper `{}`", w.name))?;
                 }
             }
         }
@@ -200,10 +268,17 @@ impl Pipeline {
         let mut agent_space = env_space.clone();
         let mut view = Vec::new();
         for (name, t) in transforms {
-            agent_space = t.output_space(&agent_space).with_context(|| format!("wrapper `{name}`"))?;
+            agent_space = t
+                .output_space(&agent_space)
+                .with_context(|| format!("wrapper `{name}`"))?;
             view.push(t);
         }
-        Ok(Pipeline { env, view, env_space, agent_space })
+        Ok(Pipeline {
+            env,
+            view,
+            env_space,
+            agent_space,
+        })
     }
 
     /// Resets the env; returns (env observation, agent observation).
@@ -229,8 +304,14 @@ impl Pipeline {
 
 fn build_agent(t: &TrainStage, p: &Pipeline, ctx: &BuildContext<'_>) -> Result<Box<dyn Agent>> {
     let action_space = p.env.action_space();
-    let actx = AgentContext { observation_space: &p.agent_space, action_space: &action_space, build: *ctx };
-    t.agent.build(&actx).with_context(|| format!("building agent `{}`", t.agent.name))
+    let actx = AgentContext {
+        observation_space: &p.agent_space,
+        action_space: &action_space,
+        build: *ctx,
+    };
+    t.agent
+        .build(&actx)
+        .with_context(|| format!("building agent `{}`", t.agent.name))
 }
 
 struct StageProgress<'a> {
@@ -256,14 +337,29 @@ fn train(
     artifacts: &dyn Artifacts,
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
-    let progress = StageProgress { events: opts.events, stage: &t.name };
-    let ctx = BuildContext { seed: stage_seed, stage_dir: dir, artifacts, progress: &progress };
+    let progress = StageProgress {
+        events: opts.events,
+        stage: &t.name,
+    };
+    let ctx = BuildContext {
+        seed: stage_seed,
+        stage_dir: dir,
+        artifacts,
+        progress: &progress,
+    };
     let mut pipeline = Pipeline::build(scenario, &t.view, &ctx)?;
     let mut agent = build_agent(t, &pipeline, &ctx)?;
     let mut shaper = match &t.shaper {
         Some(s) => {
-            let sctx = ShaperContext { observation_space: &pipeline.env_space, agent_gamma: t.agent.gamma(), build: ctx };
-            Some(s.build(&sctx).with_context(|| format!("building shaper `{}`", s.name))?)
+            let sctx = ShaperContext {
+                observation_space: &pipeline.env_space,
+                agent_gamma: t.agent.gamma(),
+                build: ctx,
+            };
+            Some(
+                s.build(&sctx)
+                    .with_context(|| format!("building shaper `{}`", s.name))?,
+            )
         }
         None => None,
     };
@@ -281,11 +377,19 @@ fn train(
 
     // Resume from the checkpoint, if there is one.
     let ckpt = dir.join("checkpoint");
-    let mut at = Progressed { episodes: 0, env_steps: 0, wall_time_s: 0.0, episode_rows: 0, eval_rows: 0 };
+    let mut at = Progressed {
+        episodes: 0,
+        env_steps: 0,
+        wall_time_s: 0.0,
+        episode_rows: 0,
+        eval_rows: 0,
+    };
     if ckpt.join("runner.json").exists() {
         at = serde_json::from_slice(&std::fs::read(ckpt.join("runner.json"))?)
             .with_context(|| format!("{} is damaged", ckpt.join("runner.json").display()))?;
-        agent.load(&ckpt.join("agent")).with_context(|| format!("resuming from {}", ckpt.display()))?;
+        agent
+            .load(&ckpt.join("agent"))
+            .with_context(|| format!("resuming from {}", ckpt.display()))?;
         episodes_csv.truncate_to(at.episode_rows)?;
         if let Some(e) = eval_csv.as_mut() {
             e.truncate_to(at.eval_rows)?;
@@ -311,9 +415,15 @@ fn train(
 
     let stopped = loop {
         match t.budget {
-            Budget::Episodes(n) if at.episodes >= n => break format!("budget reached: {n} episodes"),
-            Budget::Steps(n) if at.env_steps >= n => break format!("budget reached: {n} env steps"),
-            Budget::WallTime(s) if elapsed(&started) >= s => break format!("budget reached: {s} s of wall time"),
+            Budget::Episodes(n) if at.episodes >= n => {
+                break format!("budget reached: {n} episodes")
+            }
+            Budget::Steps(n) if at.env_steps >= n => {
+                break format!("budget reached: {n} env steps")
+            }
+            Budget::WallTime(s) if elapsed(&started) >= s => {
+                break format!("budget reached: {s} s of wall time")
+            }
             _ => {}
         }
         if opts.stop.load(Ordering::SeqCst) {
@@ -344,7 +454,11 @@ fn train(
             let budget_cut = matches!(t.budget, Budget::Steps(n) if at.env_steps + 1 >= n);
             let truncated = step.truncated || (budget_cut && !step.terminated);
             if !step.reward.is_finite() || !f.is_finite() {
-                bail!("non-finite reward at episode {} step {len}: env reward {}, shaping {f}", at.episodes, step.reward);
+                bail!(
+                    "non-finite reward at episode {} step {len}: env reward {}, shaping {f}",
+                    at.episodes,
+                    step.reward
+                );
             }
             agent.observe(&Transition {
                 obs: &obs,
@@ -390,7 +504,12 @@ fn train(
             elapsed(&started).into(),
             ret.into(),
             len.into(),
-            (if shaper.is_some() { Some(shaped_ret) } else { None }).into(),
+            (if shaper.is_some() {
+                Some(shaped_ret)
+            } else {
+                None
+            })
+            .into(),
             mean("loss").into(),
             state.get("epsilon").copied().into(),
             mean("mean_q").into(),
@@ -406,7 +525,14 @@ fn train(
             Budget::Steps(_) => at.env_steps,
             Budget::WallTime(_) => elapsed(&started) as u64,
         };
-        opts.events.progress(&t.name, done, &format!("return {ret:.1} (mean of last {} {avg:.1}), {sps:.0} steps/s", recent.len()));
+        opts.events.progress(
+            &t.name,
+            done,
+            &format!(
+                "return {ret:.1} (mean of last {} {avg:.1}), {sps:.0} steps/s",
+                recent.len()
+            ),
+        );
 
         if let (Some(e), Some(p), Some(csv)) = (&eval, eval_pipeline.as_mut(), eval_csv.as_mut()) {
             if e.every_episodes > 0 && at.episodes % e.every_episodes == 0 {
@@ -441,7 +567,14 @@ fn train(
     })
 }
 
-fn evaluate(e: &Eval, p: &mut Pipeline, agent: &mut dyn Agent, at: &Progressed, wall: f64, csv: &mut MetricsTable) -> Result<()> {
+fn evaluate(
+    e: &Eval,
+    p: &mut Pipeline,
+    agent: &mut dyn Agent,
+    at: &Progressed,
+    wall: f64,
+    csv: &mut MetricsTable,
+) -> Result<()> {
     let mut returns = Vec::new();
     let mut lengths = Vec::new();
     for i in 0..e.episodes {
@@ -485,7 +618,9 @@ fn checkpoint(dir: &Path, agent: &dyn Agent, at: &Progressed) -> Result<()> {
     let old = dir.with_extension("old");
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(tmp.join("agent"))?;
-    agent.save(&tmp.join("agent")).context("saving the agent's checkpoint")?;
+    agent
+        .save(&tmp.join("agent"))
+        .context("saving the agent's checkpoint")?;
     crate::rundir::write_atomic(&tmp.join("runner.json"), &serde_json::to_vec_pretty(at)?)?;
     let _ = std::fs::remove_dir_all(&old);
     if dir.exists() {
@@ -504,13 +639,22 @@ fn collect(
     artifacts: &dyn Artifacts,
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
-    let progress = StageProgress { events: opts.events, stage: &c.name };
-    let ctx = BuildContext { seed: stage_seed, stage_dir: dir, artifacts, progress: &progress };
+    let progress = StageProgress {
+        events: opts.events,
+        stage: &c.name,
+    };
+    let ctx = BuildContext {
+        seed: stage_seed,
+        stage_dir: dir,
+        artifacts,
+        progress: &progress,
+    };
     let mut p = Pipeline::build(scenario, &c.view, &ctx)?;
     let Some(n_actions) = p.env.action_space().discrete_n() else {
         bail!("stage `{}`: Collect needs a discrete action space", c.name)
     };
-    opts.events.stage_started(&c.name, "collect", Some(c.steps), "frames");
+    opts.events
+        .stage_started(&c.name, "collect", Some(c.steps), "frames");
     let started = Instant::now();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(stage_seed);
     let mut writer = dataset::Writer::create(&dir.join("frames.rlds"), &p.agent_space, c.steps)?;
@@ -554,14 +698,39 @@ fn collect(
     })
 }
 
-fn fit(f: &FitStage, stage_seed: u64, dir: &Path, artifacts: &dyn Artifacts, opts: &RunOptions<'_>) -> Result<StageStatus> {
-    let progress = StageProgress { events: opts.events, stage: &f.name };
-    let ctx = BuildContext { seed: stage_seed, stage_dir: dir, artifacts, progress: &progress };
+fn fit(
+    f: &FitStage,
+    stage_seed: u64,
+    dir: &Path,
+    artifacts: &dyn Artifacts,
+    opts: &RunOptions<'_>,
+) -> Result<StageStatus> {
+    let progress = StageProgress {
+        events: opts.events,
+        stage: &f.name,
+    };
+    let ctx = BuildContext {
+        seed: stage_seed,
+        stage_dir: dir,
+        artifacts,
+        progress: &progress,
+    };
     let data = artifacts.stage_dir(&f.data)?.join("frames.rlds");
-    anyhow::ensure!(data.exists(), "stage `{}`: no dataset at {} (is `{}` a Collect stage?)", f.name, data.display(), f.data);
+    anyhow::ensure!(
+        data.exists(),
+        "stage `{}`: no dataset at {} (is `{}` a Collect stage?)",
+        f.name,
+        data.display(),
+        f.data
+    );
     opts.events.stage_started(&f.name, "fit", None, "batches");
     let started = Instant::now();
-    f.model.fit(&FitContext { dataset: &data, build: ctx }).with_context(|| format!("fitting `{}` in stage `{}`", f.model.name, f.name))?;
+    f.model
+        .fit(&FitContext {
+            dataset: &data,
+            build: ctx,
+        })
+        .with_context(|| format!("fitting `{}` in stage `{}`", f.model.name, f.name))?;
     Ok(StageStatus {
         stage: f.name.clone(),
         completed: true,

@@ -7,14 +7,17 @@
 
 use crate::error::ScenarioError;
 use rlrt_core::component::with_registry;
-use rlrt_core::{AbstractionConfig, AgentConfig, Component, EnvConfig, Registry, ShaperConfig, WrapperConfig};
+use rlrt_core::{
+    AbstractionConfig, AgentConfig, Component, EnvConfig, Registry, ShaperConfig, WrapperConfig,
+};
 use ron::extensions::Extensions;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The RON dialect of scenarios: `Name(field: ...)` for newtype variants, and `Some` implied.
 pub fn ron_options() -> ron::Options {
-    ron::Options::default().with_default_extension(Extensions::UNWRAP_VARIANT_NEWTYPES | Extensions::IMPLICIT_SOME)
+    ron::Options::default()
+        .with_default_extension(Extensions::UNWRAP_VARIANT_NEWTYPES | Extensions::IMPLICIT_SOME)
 }
 
 /// What pass 1 reads: which plugins to load.
@@ -104,7 +107,11 @@ pub struct Eval {
 
 impl Default for Eval {
     fn default() -> Self {
-        Eval { every_episodes: 0, episodes: 10, first_seed: 1_000_000 }
+        Eval {
+            every_episodes: 0,
+            episodes: 10,
+            first_seed: 1_000_000,
+        }
     }
 }
 
@@ -192,14 +199,19 @@ pub fn to_ron<T: Serialize + ?Sized>(value: &T) -> anyhow::Result<String> {
 
 /// Reads pass 1 of `path`.
 pub fn read_header(path: &Path, text: &str) -> Result<Header, ScenarioError> {
-    ron_options().from_str::<Header>(text).map_err(|e| ScenarioError::from_ron(path, text, e))
+    ron_options()
+        .from_str::<Header>(text)
+        .map_err(|e| ScenarioError::from_ron(path, text, e))
 }
 
 /// Parses the whole scenario with `registry` active.
 pub fn parse(path: &Path, text: &str, registry: &Registry) -> Result<Scenario, ScenarioError> {
     let scenario: Scenario = with_registry(registry, || ron_options().from_str(text))
         .map_err(|e| ScenarioError::from_ron(path, text, e))?;
-    scenario.check().map_err(|msg| ScenarioError::Invalid { file: path.to_path_buf(), message: msg })?;
+    scenario.check().map_err(|msg| ScenarioError::Invalid {
+        file: path.to_path_buf(),
+        message: msg,
+    })?;
     Ok(scenario)
 }
 
@@ -216,14 +228,21 @@ impl Scenario {
         for stage in &self.stages {
             let name = stage.name();
             if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-                return Err(format!("stage name `{name}` must be a non-empty plain directory name"));
+                return Err(format!(
+                    "stage name `{name}` must be a non-empty plain directory name"
+                ));
             }
             if seen.contains(&name) {
-                return Err(format!("two stages are named `{name}`: stage names must be unique"));
+                return Err(format!(
+                    "two stages are named `{name}`: stage names must be unique"
+                ));
             }
             if let Stage::Fit(fit) = stage {
                 if !seen.contains(&fit.data.as_str()) {
-                    return Err(format!("stage `{name}` fits on `{}`, which is not an earlier stage", fit.data));
+                    return Err(format!(
+                        "stage `{name}` fits on `{}`, which is not an earlier stage",
+                        fit.data
+                    ));
                 }
             }
             if let Stage::Train(t) = stage {
@@ -243,9 +262,11 @@ impl Scenario {
 
     /// The scenario's name: `name`, or the file stem.
     pub fn display_name(&self, path: &Path) -> String {
-        self.name
-            .clone()
-            .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("run".into()))
+        self.name.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or("run".into())
+        })
     }
 }
 

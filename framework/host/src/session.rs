@@ -25,12 +25,20 @@ pub struct Session {
 /// A registry with the framework's built-in components.
 pub fn builtin_registry() -> Registry {
     let mut registry = Registry::new();
-    builtin::register(&mut Registrar::new(&mut registry, "rlrt", tracing::dispatcher::get_default(|d| d.clone())));
+    builtin::register(&mut Registrar::new(
+        &mut registry,
+        "rlrt",
+        tracing::dispatcher::get_default(|d| d.clone()),
+    ));
     registry
 }
 
 /// Loads the named plugins into `registry`, searching `extra_dirs` first.
-pub fn load_plugins(names: &[String], extra_dirs: &[PathBuf], registry: &mut Registry) -> anyhow::Result<Vec<LoadedPlugin>> {
+pub fn load_plugins(
+    names: &[String],
+    extra_dirs: &[PathBuf],
+    registry: &mut Registry,
+) -> anyhow::Result<Vec<LoadedPlugin>> {
     let dirs = loader::search_path(extra_dirs);
     let mut loaded = Vec::new();
     for name in names {
@@ -59,9 +67,13 @@ pub fn load_plugins(names: &[String], extra_dirs: &[PathBuf], registry: &mut Reg
 
 /// Reads `path`, applies `sets` (`path=value` overrides), loads the plugins and parses it.
 pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
-    let original = std::fs::read_to_string(path)
-        .map_err(|source| crate::error::ScenarioError::Read { file: path.to_path_buf(), source })?;
-    let text = overrides::apply(&original, sets).with_context(|| format!("applying --set to {}", path.display()))?;
+    let original =
+        std::fs::read_to_string(path).map_err(|source| crate::error::ScenarioError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+    let text = overrides::apply(&original, sets)
+        .with_context(|| format!("applying --set to {}", path.display()))?;
     open_text(path, text)
 }
 
@@ -69,8 +81,18 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
 pub fn open_text(path: &Path, text: String) -> anyhow::Result<Session> {
     let header = scenario::read_header(path, &text)?;
     let mut registry = builtin_registry();
-    let plugins = load_plugins(&header.plugins, &scenario::plugin_dirs(path, &header), &mut registry)?;
+    let plugins = load_plugins(
+        &header.plugins,
+        &scenario::plugin_dirs(path, &header),
+        &mut registry,
+    )?;
     let registry: &'static Registry = Box::leak(Box::new(registry));
     let scenario = scenario::parse(path, &text, registry)?;
-    Ok(Session { path: path.to_path_buf(), text, scenario, plugins, registry })
+    Ok(Session {
+        path: path.to_path_buf(),
+        text,
+        scenario,
+        plugins,
+        registry,
+    })
 }

@@ -56,7 +56,13 @@ pub struct CartPole {
 impl CartPole {
     /// A CartPole whose unseeded resets draw from a stream seeded with `seed`.
     pub fn new(config: CartPoleConfig, seed: u64) -> CartPole {
-        CartPole { config, state: [0.0; 4], rng: ChaCha8Rng::seed_from_u64(seed), steps: 0, done: true }
+        CartPole {
+            config,
+            state: [0.0; 4],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            steps: 0,
+            done: true,
+        }
     }
 
     /// The current state `[x, ẋ, θ, θ̇]`.
@@ -88,9 +94,15 @@ impl CartPole {
         let force = if push_right { FORCE } else { -FORCE };
         let (sin, cos) = theta.sin_cos();
         let temp = (force + POLE_MASS_LENGTH * theta_dot * theta_dot * sin) / TOTAL_MASS;
-        let theta_acc = (GRAVITY * sin - cos * temp) / (HALF_LENGTH * (4.0 / 3.0 - MASS_POLE * cos * cos / TOTAL_MASS));
+        let theta_acc = (GRAVITY * sin - cos * temp)
+            / (HALF_LENGTH * (4.0 / 3.0 - MASS_POLE * cos * cos / TOTAL_MASS));
         let x_acc = temp - POLE_MASS_LENGTH * theta_acc * cos / TOTAL_MASS;
-        self.state = [x + TAU * x_dot, x_dot + TAU * x_acc, theta + TAU * theta_dot, theta_dot + TAU * theta_acc];
+        self.state = [
+            x + TAU * x_dot,
+            x_dot + TAU * x_acc,
+            theta + TAU * theta_dot,
+            theta_dot + TAU * theta_acc,
+        ];
     }
 }
 
@@ -113,18 +125,30 @@ impl Env for CartPole {
     }
 
     fn step(&mut self, action: &Action) -> rlrt_core::Result<Step> {
-        rlrt_core::anyhow::ensure!(!self.done, "CartPole: step() called after the episode ended; call reset() first");
+        rlrt_core::anyhow::ensure!(
+            !self.done,
+            "CartPole: step() called after the episode ended; call reset() first"
+        );
         let push_right = match action {
             Action::Discrete(0) => false,
             Action::Discrete(1) => true,
-            other => rlrt_core::anyhow::bail!("CartPole: action must be Discrete(0) or Discrete(1), got {other:?}"),
+            other => rlrt_core::anyhow::bail!(
+                "CartPole: action must be Discrete(0) or Discrete(1), got {other:?}"
+            ),
         };
         self.integrate(push_right);
         self.steps += 1;
         let [x, _, theta, _] = self.state;
-        let terminated = !(-X_LIMIT..=X_LIMIT).contains(&x) || !(-THETA_LIMIT..=THETA_LIMIT).contains(&theta);
+        let terminated =
+            !(-X_LIMIT..=X_LIMIT).contains(&x) || !(-THETA_LIMIT..=THETA_LIMIT).contains(&theta);
         let truncated = !terminated && self.steps >= self.config.max_steps;
         self.done = terminated || truncated;
-        Ok(Step { obs: self.observe(), reward: 1.0, terminated, truncated, info: self.info() })
+        Ok(Step {
+            obs: self.observe(),
+            reward: 1.0,
+            terminated,
+            truncated,
+            info: self.info(),
+        })
     }
 }

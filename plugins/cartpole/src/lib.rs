@@ -12,7 +12,10 @@ use rlrt_core::Registrar;
 
 /// Registers this plugin's components.
 pub fn register(r: &mut Registrar<'_>) {
-    r.env::<CartPoleConfig>("CartPole", "Gymnasium's CartPole-v1 (2 actions, 4-dim state, 500-step limit)");
+    r.env::<CartPoleConfig>(
+        "CartPole",
+        "Gymnasium's CartPole-v1 (2 actions, 4-dim state, 500-step limit)",
+    );
 }
 
 rlrt_core::export_plugin!(register);

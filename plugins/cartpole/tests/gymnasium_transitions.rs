@@ -24,15 +24,24 @@ fn single_steps_match_gymnasium() {
     for ep in episodes() {
         for step in ep["steps"].as_array().unwrap() {
             env.set_state(vec4(&step["state"]));
-            let out = env.step(&Action::Discrete(step["action"].as_u64().unwrap() as usize)).unwrap();
+            let out = env
+                .step(&Action::Discrete(step["action"].as_u64().unwrap() as usize))
+                .unwrap();
             let expected = vec4(&step["next_state"]);
             let got = out.obs.as_f32().unwrap();
             for i in 0..4 {
                 // Gymnasium keeps f64 state and rounds to f32 on output; our start is f32-rounded.
-                assert!((got[i] as f64 - expected[i]).abs() <= 1e-6 * (1.0 + expected[i].abs()), "{got:?} vs {expected:?}");
+                assert!(
+                    (got[i] as f64 - expected[i]).abs() <= 1e-6 * (1.0 + expected[i].abs()),
+                    "{got:?} vs {expected:?}"
+                );
             }
             assert_eq!(out.reward, step["reward"].as_f64().unwrap());
-            assert_eq!(out.terminated, step["terminated"].as_bool().unwrap(), "at {expected:?}");
+            assert_eq!(
+                out.terminated,
+                step["terminated"].as_bool().unwrap(),
+                "at {expected:?}"
+            );
             checked += 1;
         }
     }
@@ -51,17 +60,36 @@ fn whole_episodes_match_gymnasium() {
         let mut env = CartPole::new(CartPoleConfig::default(), 0);
         env.set_state(vec4(&ep["initial_state"]));
         for (t, step) in steps.iter().enumerate().take(100) {
-            let out = env.step(&Action::Discrete(step["action"].as_u64().unwrap() as usize)).unwrap();
+            let out = env
+                .step(&Action::Discrete(step["action"].as_u64().unwrap() as usize))
+                .unwrap();
             let expected = vec4(&step["next_state"]);
             let got = out.obs.as_f32().unwrap();
             for i in 0..4 {
-                assert!((got[i] as f64 - expected[i]).abs() < 1e-4, "seed {} step {t}: {got:?} vs {expected:?}", ep["seed"]);
+                assert!(
+                    (got[i] as f64 - expected[i]).abs() < 1e-4,
+                    "seed {} step {t}: {got:?} vs {expected:?}",
+                    ep["seed"]
+                );
             }
-            assert_eq!(out.terminated, step["terminated"].as_bool().unwrap(), "seed {} step {t}", ep["seed"]);
-            assert_eq!(out.truncated, step["truncated"].as_bool().unwrap(), "seed {} step {t}", ep["seed"]);
+            assert_eq!(
+                out.terminated,
+                step["terminated"].as_bool().unwrap(),
+                "seed {} step {t}",
+                ep["seed"]
+            );
+            assert_eq!(
+                out.truncated,
+                step["truncated"].as_bool().unwrap(),
+                "seed {} step {t}",
+                ep["seed"]
+            );
         }
     }
-    assert!(long >= 2, "the fixture's long controlled episodes are missing");
+    assert!(
+        long >= 2,
+        "the fixture's long controlled episodes are missing"
+    );
 }
 
 #[test]

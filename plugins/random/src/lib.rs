@@ -20,7 +20,10 @@ impl Validate for RandomConfig {}
 impl AgentConfig for RandomConfig {
     fn build(&self, ctx: &AgentContext<'_>) -> rlrt_core::Result<Box<dyn Agent>> {
         tracing::info!(seed = ctx.build.seed, "random agent created");
-        Ok(Box::new(RandomAgent::new(ctx.action_space.clone(), ctx.build.seed)?))
+        Ok(Box::new(RandomAgent::new(
+            ctx.action_space.clone(),
+            ctx.build.seed,
+        )?))
     }
 }
 
@@ -41,9 +44,15 @@ impl RandomAgent {
     /// A random agent over `space` (discrete, or a box of f32 with finite bounds).
     pub fn new(space: Space, seed: u64) -> rlrt_core::Result<Self> {
         if let Space::Box { low, high, .. } = &space {
-            anyhow::ensure!(low.is_finite() && high.is_finite(), "Random: the action box must have finite bounds");
+            anyhow::ensure!(
+                low.is_finite() && high.is_finite(),
+                "Random: the action box must have finite bounds"
+            );
         }
-        Ok(RandomAgent { space, rng: ChaCha8Rng::seed_from_u64(seed) })
+        Ok(RandomAgent {
+            space,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
     }
 }
 
@@ -51,7 +60,9 @@ impl Agent for RandomAgent {
     fn act(&mut self, _obs: &Obs, _mode: ActMode) -> rlrt_core::Result<Action> {
         Ok(match &self.space {
             Space::Discrete(n) => Action::Discrete(self.rng.gen_range(0..*n)),
-            Space::Box { shape, low, high, .. } => {
+            Space::Box {
+                shape, low, high, ..
+            } => {
                 let n: usize = shape.iter().product();
                 Action::Continuous((0..n).map(|_| self.rng.gen_range(*low..=*high)).collect())
             }
@@ -67,14 +78,18 @@ impl Agent for RandomAgent {
     }
 
     fn save(&self, dir: &Path) -> rlrt_core::Result<()> {
-        let state = SavedState { seed: self.rng.get_seed(), word_pos: self.rng.get_word_pos() };
+        let state = SavedState {
+            seed: self.rng.get_seed(),
+            word_pos: self.rng.get_word_pos(),
+        };
         std::fs::write(dir.join("random.json"), serde_json::to_vec(&state)?)?;
         Ok(())
     }
 
     fn load(&mut self, dir: &Path) -> rlrt_core::Result<()> {
         let path = dir.join("random.json");
-        let bytes = std::fs::read(&path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let bytes = std::fs::read(&path)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         let state: SavedState = serde_json::from_slice(&bytes)?;
         self.rng = ChaCha8Rng::from_seed(state.seed);
         self.rng.set_word_pos(state.word_pos);

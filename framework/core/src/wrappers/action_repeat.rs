@@ -12,7 +12,10 @@ pub struct ActionRepeat<E> {
 impl<E: Env> ActionRepeat<E> {
     /// Wraps `env`; `repeat` must be at least 1.
     pub fn new(env: E, repeat: usize) -> Result<Self> {
-        anyhow::ensure!(repeat >= 1, "ActionRepeat: repeat must be at least 1, got {repeat}");
+        anyhow::ensure!(
+            repeat >= 1,
+            "ActionRepeat: repeat must be at least 1, got {repeat}"
+        );
         Ok(ActionRepeat { env, repeat })
     }
 }
@@ -34,7 +37,10 @@ impl<E: Env> Env for ActionRepeat<E> {
                 break;
             }
             let next = self.env.step(action)?;
-            step = Step { reward: step.reward + next.reward, ..next };
+            step = Step {
+                reward: step.reward + next.reward,
+                ..next
+            };
         }
         Ok(step)
     }

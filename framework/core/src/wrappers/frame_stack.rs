@@ -18,7 +18,10 @@ impl FrameStack {
     /// A stack of `k ≥ 1` observations.
     pub fn new(k: usize) -> Result<Self> {
         anyhow::ensure!(k >= 1, "FrameStack: k must be at least 1, got {k}");
-        Ok(FrameStack { k, frames: VecDeque::with_capacity(k) })
+        Ok(FrameStack {
+            k,
+            frames: VecDeque::with_capacity(k),
+        })
     }
 
     fn stacked(&self) -> Obs {
@@ -26,8 +29,18 @@ impl FrameStack {
         let mut shape = vec![self.k];
         shape.extend_from_slice(inner);
         let data = match &self.frames[0].data {
-            ObsData::U8(_) => ObsData::U8(self.frames.iter().flat_map(|f| f.as_u8().unwrap_or(&[]).iter().copied()).collect()),
-            ObsData::F32(_) => ObsData::F32(self.frames.iter().flat_map(|f| f.as_f32().unwrap_or(&[]).iter().copied()).collect()),
+            ObsData::U8(_) => ObsData::U8(
+                self.frames
+                    .iter()
+                    .flat_map(|f| f.as_u8().unwrap_or(&[]).iter().copied())
+                    .collect(),
+            ),
+            ObsData::F32(_) => ObsData::F32(
+                self.frames
+                    .iter()
+                    .flat_map(|f| f.as_f32().unwrap_or(&[]).iter().copied())
+                    .collect(),
+            ),
         };
         Obs { shape, data }
     }
@@ -36,10 +49,20 @@ impl FrameStack {
 impl ObservationTransform for FrameStack {
     fn output_space(&self, input: &Space) -> Result<Space> {
         match input {
-            Space::Box { dtype, shape, low, high } => {
+            Space::Box {
+                dtype,
+                shape,
+                low,
+                high,
+            } => {
                 let mut stacked = vec![self.k];
                 stacked.extend_from_slice(shape);
-                Ok(Space::Box { dtype: *dtype, shape: stacked, low: *low, high: *high })
+                Ok(Space::Box {
+                    dtype: *dtype,
+                    shape: stacked,
+                    low: *low,
+                    high: *high,
+                })
             }
             Space::Discrete(_) => bail!("FrameStack needs Box observations, got {input:?}"),
         }
@@ -56,7 +79,11 @@ impl ObservationTransform for FrameStack {
             return self.reset(obs);
         }
         if obs.shape != self.frames[0].shape || obs.dtype() != self.frames[0].dtype() {
-            bail!("FrameStack: observation shape changed from {:?} to {:?}", self.frames[0].shape, obs.shape);
+            bail!(
+                "FrameStack: observation shape changed from {:?} to {:?}",
+                self.frames[0].shape,
+                obs.shape
+            );
         }
         self.frames.pop_front();
         self.frames.push_back(obs);

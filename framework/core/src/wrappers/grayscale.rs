@@ -25,9 +25,11 @@ impl Grayscale {
 impl ObservationTransform for Grayscale {
     fn output_space(&self, input: &Space) -> Result<Space> {
         match input {
-            Space::Box { dtype: DType::U8, shape, .. } if shape.len() == 3 && shape[2] == 3 => {
-                Ok(Space::pixels(&shape[..2]))
-            }
+            Space::Box {
+                dtype: DType::U8,
+                shape,
+                ..
+            } if shape.len() == 3 && shape[2] == 3 => Ok(Space::pixels(&shape[..2])),
             other => bail!("Grayscale needs RGB images ([H, W, 3] u8), got {other:?}"),
         }
     }
@@ -39,7 +41,10 @@ impl ObservationTransform for Grayscale {
             ObsData::U8(rgb) if obs.shape.len() == 3 && obs.shape[2] == 3 => {
                 Ok(Obs::u8(&obs.shape[..2], Grayscale::convert(rgb)))
             }
-            _ => bail!("Grayscale needs RGB images ([H, W, 3] u8), got shape {:?}", obs.shape),
+            _ => bail!(
+                "Grayscale needs RGB images ([H, W, 3] u8), got shape {:?}",
+                obs.shape
+            ),
         }
     }
 }

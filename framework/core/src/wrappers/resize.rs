@@ -16,7 +16,10 @@ pub struct Resize {
 impl Resize {
     /// A resize to `height × width`.
     pub fn new(height: usize, width: usize) -> Result<Self> {
-        anyhow::ensure!(height > 0 && width > 0, "Resize: size must be positive, got {height}x{width}");
+        anyhow::ensure!(
+            height > 0 && width > 0,
+            "Resize: size must be positive, got {height}x{width}"
+        );
         Ok(Resize { height, width })
     }
 
@@ -77,7 +80,11 @@ impl Resize {
 impl ObservationTransform for Resize {
     fn output_space(&self, input: &Space) -> Result<Space> {
         match input {
-            Space::Box { dtype: DType::U8, shape, .. } => Ok(Space::pixels(&self.out_shape(shape)?)),
+            Space::Box {
+                dtype: DType::U8,
+                shape,
+                ..
+            } => Ok(Space::pixels(&self.out_shape(shape)?)),
             other => bail!("Resize needs u8 images, got {other:?}"),
         }
     }
@@ -86,8 +93,13 @@ impl ObservationTransform for Resize {
     }
     fn step(&mut self, obs: Obs) -> Result<Obs> {
         let shape = self.out_shape(&obs.shape)?;
-        let ObsData::U8(src) = &obs.data else { bail!("Resize needs u8 images") };
+        let ObsData::U8(src) = &obs.data else {
+            bail!("Resize needs u8 images")
+        };
         let c = obs.shape.get(2).copied().unwrap_or(1);
-        Ok(Obs::u8(&shape, self.resize(src, obs.shape[0], obs.shape[1], c)))
+        Ok(Obs::u8(
+            &shape,
+            self.resize(src, obs.shape[0], obs.shape[1], c),
+        ))
     }
 }

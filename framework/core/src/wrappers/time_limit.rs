@@ -13,7 +13,11 @@ pub struct TimeLimit<E> {
 impl<E: Env> TimeLimit<E> {
     /// Wraps `env`.
     pub fn new(env: E, max_steps: usize) -> Self {
-        TimeLimit { env, max_steps, elapsed: 0 }
+        TimeLimit {
+            env,
+            max_steps,
+            elapsed: 0,
+        }
     }
 }
 

@@ -39,7 +39,11 @@ impl<E: Env, T: ObservationTransform> TransformObservation<E, T> {
     /// Wraps `env`; fails when the transform does not accept the env's observation space.
     pub fn new(env: E, transform: T) -> Result<Self> {
         let space = transform.output_space(&env.observation_space())?;
-        Ok(TransformObservation { env, transform, space })
+        Ok(TransformObservation {
+            env,
+            transform,
+            space,
+        })
     }
 }
 

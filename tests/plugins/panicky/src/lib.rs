@@ -15,7 +15,10 @@ pub struct PanickyConfig {
 
 impl Default for PanickyConfig {
     fn default() -> Self {
-        PanickyConfig { panic_at: 25, episode_length: 10 }
+        PanickyConfig {
+            panic_at: 25,
+            episode_length: 10,
+        }
     }
 }
 
@@ -23,7 +26,11 @@ impl Validate for PanickyConfig {}
 
 impl EnvConfig for PanickyConfig {
     fn build(&self, _ctx: &BuildContext<'_>) -> rlrt_core::Result<Box<dyn Env>> {
-        Ok(Box::new(Panicky { config: self.clone(), total: 0, t: 0 }))
+        Ok(Box::new(Panicky {
+            config: self.clone(),
+            total: 0,
+            t: 0,
+        }))
     }
 }
 
