@@ -105,7 +105,11 @@ pub fn run_with(seconds: f64, with_reference: bool) -> anyhow::Result<Vec<BenchR
     let mut env = CarRacing::with_seed(CarRacingConfig::default(), 0)?;
     let every = measure(&mut env, 1, seconds)?;
     let repeat3 = measure(&mut env, 3, seconds)?;
-    let reference = if with_reference { gymnasium_steps_per_s() } else { Err("not requested".into()) };
+    let reference = if with_reference {
+        gymnasium_steps_per_s()
+    } else {
+        Err("not requested".into())
+    };
     let (reference, note) = match reference {
         Ok((sps, who)) => (Some(sps), format!("single thread, random continuous actions; reference: Gymnasium CarRacing-v3 measured now ({who})")),
         Err(why) => (None, format!("single thread, random continuous actions; no reference: {why}")),

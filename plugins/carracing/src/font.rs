@@ -12,7 +12,7 @@ const MINUS_ADVANCE: i32 = 13;
 /// Height of the text line.
 const LINE_HEIGHT: i32 = 46;
 /// Stroke thickness of the segments.
-const STROKE: i32 = 4;
+const STROKE: i32 = 6;
 
 /// Segments a..g of a seven-segment digit (a top, b top-right, c bottom-right, d bottom,
 /// e bottom-left, f top-left, g middle).

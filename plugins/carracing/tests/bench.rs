@@ -6,7 +6,11 @@ fn bench_records_name_carracing_and_steps_per_s() {
     assert_eq!(recs.len(), 2);
     for r in &recs {
         assert_eq!(r.bench, "env");
-        assert!(r.metric.contains("carracing") && r.metric.contains("steps_per_s"), "{}", r.metric);
+        assert!(
+            r.metric.contains("carracing") && r.metric.contains("steps_per_s"),
+            "{}",
+            r.metric
+        );
         assert_eq!(r.unit, "steps/s");
         assert!(r.value > 100.0, "{} = {}", r.metric, r.value);
         assert!(r.reference.is_none() && r.note.contains("no reference"));

@@ -139,4 +139,31 @@ fn env_frames_match_gymnasium() {
     let (d, c) = common::frame_diff(last.as_u8().unwrap(), &want, 0..96, &common::score_text);
     println!("step-50 frame: mean |Δ| {d:.3}, ≤3: {c:.4}");
     assert!(d <= 2.0, "step-50 frame mean abs difference {d}");
+
+    // The 600×400 human frame (Gymnasium's rgb_array; it also has skid marks, we draw none),
+    // compared on every 4th pixel of every 4th row, score text (x < 70, y ≥ 350) excluded.
+    let human = env.render().unwrap().unwrap();
+    assert_eq!(human.shape, vec![400, 600, 3]);
+    let h = human.as_u8().unwrap();
+    if let Ok(dir) = std::env::var("CARRACING_DUMP") {
+        std::fs::write(format!("{dir}/human.rgb"), h).unwrap();
+    }
+    let want = std::fs::read(common::dir().join("render_step50_seed0_sub4.rgb")).unwrap();
+    let (mut sum, mut n) = (0u64, 0u64);
+    for r in 0..100 {
+        for c in 0..150 {
+            if r * 4 >= 350 && c * 4 < 70 {
+                continue;
+            }
+            for ch in 0..3 {
+                let a = h[((r * 4) * 600 + c * 4) * 3 + ch] as i32;
+                let b = want[(r * 150 + c) * 3 + ch] as i32;
+                sum += (a - b).unsigned_abs() as u64;
+                n += 1;
+            }
+        }
+    }
+    let d = sum as f64 / n as f64;
+    println!("step-50 human frame: mean |Δ| {d:.3}");
+    assert!(d <= 2.0, "human frame mean abs difference {d}");
 }
