@@ -26,7 +26,14 @@ use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// Columns of `learn.csv` (one row per `log_every` learning steps, means over them).
-pub const LEARN_COLUMNS: [&str; 6] = ["update", "env_steps", "loss", "mean_q", "grad_norm", "epsilon"];
+pub const LEARN_COLUMNS: [&str; 6] = [
+    "update",
+    "env_steps",
+    "loss",
+    "mean_q",
+    "grad_norm",
+    "epsilon",
+];
 
 /// What one learning step measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,10 +101,12 @@ struct SavedState {
 impl DqnAgent {
     /// A fresh agent for the context's spaces, seeded by `ctx.build.seed`.
     pub fn new(cfg: DqnConfig, ctx: &AgentContext<'_>) -> Result<DqnAgent> {
-        let n_actions = ctx
-            .action_space
-            .discrete_n()
-            .ok_or_else(|| anyhow::anyhow!("Dqn needs a Discrete action space, got {:?}", ctx.action_space))?;
+        let n_actions = ctx.action_space.discrete_n().ok_or_else(|| {
+            anyhow::anyhow!(
+                "Dqn needs a Discrete action space, got {:?}",
+                ctx.action_space
+            )
+        })?;
         let (obs_dtype, obs_shape) = match ctx.observation_space {
             Space::Box { dtype, shape, .. } => (*dtype, shape.clone()),
             other => anyhow::bail!("Dqn needs Box observations, got {other:?}"),
@@ -107,7 +116,11 @@ impl DqnAgent {
         let online = QNetwork::new(&spec, seeder.gen())?;
         let target = online.clone();
         let rng = ChaCha8Rng::seed_from_u64(seeder.gen());
-        let stack = if cfg.dedup_frames && obs_shape.len() >= 2 && obs_shape[0] >= 2 { obs_shape[0] } else { 1 };
+        let stack = if cfg.dedup_frames && obs_shape.len() >= 2 && obs_shape[0] >= 2 {
+            obs_shape[0]
+        } else {
+            1
+        };
         let replay = new_replay(&cfg, stack, obs_dtype, &obs_shape)?;
         tracing::info!(
             network = ?spec,
@@ -117,7 +130,11 @@ impl DqnAgent {
             frames_per_obs = stack,
             "Dqn agent created; replay buffer memory when full",
         );
-        let adam = Adam::new(AdamConfig { lr: cfg.learning_rate as f32, eps: cfg.adam_eps as f32, ..AdamConfig::default() });
+        let adam = Adam::new(AdamConfig {
+            lr: cfg.learning_rate as f32,
+            eps: cfg.adam_eps as f32,
+            ..AdamConfig::default()
+        });
         Ok(DqnAgent {
             online,
             target,
@@ -214,13 +231,21 @@ impl DqnAgent {
         // a* = argmax_a Q_target(s', a), or argmax_a Q_online(s', a) for double DQN.
         // A truncated transition is not terminal: it bootstraps.
         let q_next_target = self.target.q_values(&batch.next_obs);
-        let q_next_select = if c.double_dqn { self.online.q_values(&batch.next_obs) } else { q_next_target.clone() };
+        let q_next_select = if c.double_dqn {
+            self.online.q_values(&batch.next_obs)
+        } else {
+            q_next_target.clone()
+        };
         let gamma = c.gamma as f32;
         let targets: Vec<f32> = (0..n)
             .map(|i| {
                 let row = i * a..(i + 1) * a;
                 let best = argmax(&q_next_select[row.clone()]);
-                let bootstrap = if batch.terminated[i] { 0.0 } else { q_next_target[row][best] };
+                let bootstrap = if batch.terminated[i] {
+                    0.0
+                } else {
+                    q_next_target[row][best]
+                };
                 batch.rewards[i] + gamma * bootstrap
             })
             .collect();
@@ -231,7 +256,11 @@ impl DqnAgent {
         let q = self.online.net().forward_data(batch.obs);
         let q_taken = q.select(self.dev.tensor_from_vec(batch.actions, (n,)));
         let mean_q = q_taken.as_vec().iter().map(|&v| v as f64).sum::<f64>() / n as f64;
-        let loss = huber_loss(q_taken, self.dev.tensor_from_vec(targets, (n,)), c.huber_delta);
+        let loss = huber_loss(
+            q_taken,
+            self.dev.tensor_from_vec(targets, (n,)),
+            c.huber_delta,
+        );
         let loss_value = loss.array() as f64;
         let _ = loss.backward();
 
@@ -247,7 +276,11 @@ impl DqnAgent {
         if self.updates % c.target_update_every == 0 {
             self.target.soft_update(&self.online, c.tau as f32);
         }
-        Ok(UpdateStats { loss: loss_value, mean_q, grad_norm: norm as f64 })
+        Ok(UpdateStats {
+            loss: loss_value,
+            mean_q,
+            grad_norm: norm as f64,
+        })
     }
 
     /// Adds one update to the `learn.csv` window and writes a row when the window is full.
@@ -303,7 +336,8 @@ impl DqnAgent {
                 self.stack
             );
         }
-        self.replay.begin_episode(Frame::newest(obs, self.frame_len()))
+        self.replay
+            .begin_episode(Frame::newest(obs, self.frame_len()))
     }
 }
 
@@ -313,7 +347,8 @@ impl Agent for DqnAgent {
         let action = match mode {
             ActMode::Greedy => self.greedy(obs),
             ActMode::Explore => {
-                if self.env_steps < self.cfg.warmup_steps || self.rng.gen::<f64>() < self.epsilon() {
+                if self.env_steps < self.cfg.warmup_steps || self.rng.gen::<f64>() < self.epsilon()
+                {
                     self.rng.gen_range(0..self.n_actions)
                 } else {
                     self.greedy(obs)
@@ -332,7 +367,13 @@ impl Agent for DqnAgent {
         self.check_obs(t.obs)?;
         self.check_obs(t.next_obs)?;
         let action = t.action.index().filter(|&a| a < self.n_actions);
-        let action = action.ok_or_else(|| anyhow::anyhow!("Dqn: action {:?} is not one of its {}", t.action, self.n_actions))?;
+        let action = action.ok_or_else(|| {
+            anyhow::anyhow!(
+                "Dqn: action {:?} is not one of its {}",
+                t.action,
+                self.n_actions
+            )
+        })?;
         if self.stack > 1 {
             // next_obs must be obs shifted by one frame, or the stored stacks would be wrong.
             let shift = self.frame_len();
@@ -341,7 +382,10 @@ impl Agent for DqnAgent {
                 (ObsData::F32(a), ObsData::F32(b)) => a[shift..] == b[..b.len() - shift],
                 _ => false,
             };
-            anyhow::ensure!(same, "Dqn: next_obs is not obs shifted by one frame; set `dedup_frames: false`");
+            anyhow::ensure!(
+                same,
+                "Dqn: next_obs is not obs shifted by one frame; set `dedup_frames: false`"
+            );
         }
         self.replay.push(
             action,
@@ -395,7 +439,11 @@ impl Agent for DqnAgent {
             return Ok(Some(Vec::new()));
         }
         let q = self.online.q_values(&input);
-        Ok(Some(q.chunks_exact(self.n_actions).map(|row| row[argmax(row)] as f64).collect()))
+        Ok(Some(
+            q.chunks_exact(self.n_actions)
+                .map(|row| row[argmax(row)] as f64)
+                .collect(),
+        ))
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
@@ -403,7 +451,8 @@ impl Agent for DqnAgent {
         let mut tensors = Tensors::new();
         self.online.to_tensors("online.", &mut tensors);
         self.target.to_tensors("target.", &mut tensors);
-        self.adam.to_tensors("adam", &self.online.params(), &mut tensors);
+        self.adam
+            .to_tensors("adam", &self.online.params(), &mut tensors);
         tensors.save(dir.join("networks.safetensors"))?;
 
         let mut w = BufWriter::new(std::fs::File::create(dir.join("replay.bin"))?);
@@ -420,7 +469,11 @@ impl Agent for DqnAgent {
             rng_seed: self.rng.get_seed(),
             rng_word_pos: self.rng.get_word_pos(),
             window_count: self.window.count,
-            window_bits: [self.window.loss.to_bits(), self.window.mean_q.to_bits(), self.window.grad_norm.to_bits()],
+            window_bits: [
+                self.window.loss.to_bits(),
+                self.window.mean_q.to_bits(),
+                self.window.grad_norm.to_bits(),
+            ],
             learn_rows: self.learn_rows,
         };
         let mut f = std::fs::File::create(dir.join("state.json"))?;
@@ -443,9 +496,11 @@ impl Agent for DqnAgent {
         let tensors = Tensors::load(dir.join("networks.safetensors"))?;
         self.online.load_tensors("online.", &tensors)?;
         self.target.load_tensors("target.", &tensors)?;
-        self.adam.load_tensors("adam", &self.online.params(), &tensors)?;
+        self.adam
+            .load_tensors("adam", &self.online.params(), &tensors)?;
         let path = dir.join("replay.bin");
-        let file = std::fs::File::open(&path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let file = std::fs::File::open(&path)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         self.replay = ReplayBuffer::read_from(&mut BufReader::new(file))?;
         anyhow::ensure!(
             self.replay.obs_len() == self.online.obs_len() && self.replay.stack() == state.stack,
@@ -460,7 +515,12 @@ impl Agent for DqnAgent {
         self.rng = ChaCha8Rng::from_seed(state.rng_seed);
         self.rng.set_word_pos(state.rng_word_pos);
         let [loss, mean_q, grad_norm] = state.window_bits.map(f64::from_bits);
-        self.window = Window { count: state.window_count, loss, mean_q, grad_norm };
+        self.window = Window {
+            count: state.window_count,
+            loss,
+            mean_q,
+            grad_norm,
+        };
         self.learn_rows = state.learn_rows;
         self.learn_csv = None;
         Ok(())
@@ -469,7 +529,12 @@ impl Agent for DqnAgent {
 
 /// The Q-network for the observation space: Nature CNN for byte stacks `[k, H, W]` (or one
 /// frame `[H, W]`), an MLP of `cfg.hidden` for float observations.
-fn q_net_spec(cfg: &DqnConfig, dtype: DType, shape: &[usize], n_actions: usize) -> Result<QNetSpec> {
+fn q_net_spec(
+    cfg: &DqnConfig,
+    dtype: DType,
+    shape: &[usize],
+    n_actions: usize,
+) -> Result<QNetSpec> {
     Ok(match (dtype, shape) {
         (DType::U8, &[channels, height, width]) => QNetSpec::NatureCnn { channels, height, width, n_actions },
         (DType::U8, &[height, width]) => QNetSpec::NatureCnn { channels: 1, height, width, n_actions },
@@ -481,7 +546,12 @@ fn q_net_spec(cfg: &DqnConfig, dtype: DType, shape: &[usize], n_actions: usize) 
 }
 
 /// A replay buffer for observations of `shape` whose first axis is a stack of `stack` frames.
-fn new_replay(cfg: &DqnConfig, stack: usize, dtype: DType, shape: &[usize]) -> Result<ReplayBuffer> {
+fn new_replay(
+    cfg: &DqnConfig,
+    stack: usize,
+    dtype: DType,
+    shape: &[usize],
+) -> Result<ReplayBuffer> {
     let frame_shape = if stack > 1 { &shape[1..] } else { shape };
     ReplayBuffer::new(cfg.replay_capacity, stack, frame_shape, dtype == DType::U8)
 }

@@ -113,13 +113,21 @@ impl Validate for DqnConfig {
                 Err(format!("{name} must lie in [0, 1], got {v}"))
             }
         };
-        let at_least_one = |name: &str, v: u64| if v >= 1 { Ok(()) } else { Err(format!("{name} must be at least 1, got {v}")) };
+        let at_least_one = |name: &str, v: u64| {
+            if v >= 1 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be at least 1, got {v}"))
+            }
+        };
         positive("learning_rate", self.learning_rate)?;
         positive("adam_eps", self.adam_eps)?;
         unit("gamma", self.gamma)?;
         unit("tau", self.tau)?;
         if self.tau == 0.0 {
-            return Err("tau must be greater than 0 (the target network would never change)".into());
+            return Err(
+                "tau must be greater than 0 (the target network would never change)".into(),
+            );
         }
         at_least_one("target_update_every", self.target_update_every)?;
         unit("epsilon_start", self.epsilon_start)?;
@@ -138,7 +146,10 @@ impl Validate for DqnConfig {
         }
         positive("huber_delta", self.huber_delta)?;
         if self.hidden.contains(&0) {
-            return Err(format!("hidden layer sizes must be at least 1, got {:?}", self.hidden));
+            return Err(format!(
+                "hidden layer sizes must be at least 1, got {:?}",
+                self.hidden
+            ));
         }
         at_least_one("log_every", self.log_every)?;
         Ok(())
@@ -157,7 +168,10 @@ impl AgentConfig for DqnConfig {
 
 /// Registers this plugin's components.
 pub fn register(r: &mut Registrar<'_>) {
-    r.agent::<DqnConfig>("Dqn", "DQN (LPSA paper, Table 1) with frame-deduplicated replay and exact resume");
+    r.agent::<DqnConfig>(
+        "Dqn",
+        "DQN (LPSA paper, Table 1) with frame-deduplicated replay and exact resume",
+    );
 }
 
 rlrt_core::export_plugin!(register);

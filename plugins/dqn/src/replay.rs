@@ -156,16 +156,25 @@ pub struct ReplayBuffer {
 impl ReplayBuffer {
     /// A buffer of up to `capacity` transitions whose observations are stacks of `stack` frames
     /// of `frame_shape` (`stack = 1`: plain observations of that shape), of bytes when `bytes`.
-    pub fn new(capacity: usize, stack: usize, frame_shape: &[usize], bytes: bool) -> Result<ReplayBuffer> {
+    pub fn new(
+        capacity: usize,
+        stack: usize,
+        frame_shape: &[usize],
+        bytes: bool,
+    ) -> Result<ReplayBuffer> {
         anyhow::ensure!(capacity >= 1, "replay capacity must be at least 1");
         anyhow::ensure!(stack >= 1, "stack depth must be at least 1");
         let frame_len = frame_shape.iter().product::<usize>();
         anyhow::ensure!(frame_len >= 1, "frames must have at least one element");
         let frame_capacity = capacity + capacity.div_ceil(FRAME_HEADROOM) + stack + 1;
-        let elements = frame_capacity
-            .checked_mul(frame_len)
-            .ok_or_else(|| anyhow::anyhow!("replay buffer of {capacity} transitions is too large"))?;
-        let frames = if bytes { Frames::U8(Vec::with_capacity(elements)) } else { Frames::F32(Vec::with_capacity(elements)) };
+        let elements = frame_capacity.checked_mul(frame_len).ok_or_else(|| {
+            anyhow::anyhow!("replay buffer of {capacity} transitions is too large")
+        })?;
+        let frames = if bytes {
+            Frames::U8(Vec::with_capacity(elements))
+        } else {
+            Frames::F32(Vec::with_capacity(elements))
+        };
         Ok(ReplayBuffer {
             capacity,
             stack,
@@ -220,7 +229,8 @@ impl ReplayBuffer {
 
     /// Bytes the buffer allocates when full (storage reserved at creation, all of it).
     pub fn memory_bytes(&self) -> usize {
-        self.frame_capacity * self.frame_len * self.frames.element_bytes() + self.capacity * TRANSITION_BYTES
+        self.frame_capacity * self.frame_len * self.frames.element_bytes()
+            + self.capacity * TRANSITION_BYTES
     }
 
     /// Starts an episode with its first frame (all elements of a non-stacked observation, or one
@@ -244,13 +254,23 @@ impl ReplayBuffer {
         terminated: bool,
         truncated: bool,
     ) -> Result<()> {
-        anyhow::ensure!(self.open, "replay: push() outside an episode (call begin_episode first)");
+        anyhow::ensure!(
+            self.open,
+            "replay: push() outside an episode (call begin_episode first)"
+        );
         if self.len() == self.capacity {
             self.first += 1;
         }
         let slot = (self.end % self.capacity as u64) as usize;
         let flags = if terminated { TERMINATED } else { 0 } | if truncated { TRUNCATED } else { 0 };
-        let record = (self.current_frame, self.current_position, action as u32, reward, shaped_reward, flags);
+        let record = (
+            self.current_frame,
+            self.current_position,
+            action as u32,
+            reward,
+            shaped_reward,
+            flags,
+        );
         if slot == self.frame_of.len() {
             self.frame_of.push(record.0);
             self.position.push(record.1);
@@ -286,14 +306,24 @@ impl ReplayBuffer {
             _ => anyhow::bail!(
                 "replay: expected a frame of {} {} elements, got {} {}",
                 n,
-                if matches!(self.frames, Frames::U8(_)) { "u8" } else { "f32" },
+                if matches!(self.frames, Frames::U8(_)) {
+                    "u8"
+                } else {
+                    "f32"
+                },
                 data.len(),
-                if matches!(data, Frame::U8(_)) { "u8" } else { "f32" },
+                if matches!(data, Frame::U8(_)) {
+                    "u8"
+                } else {
+                    "f32"
+                },
             ),
         }
         self.frames_written += 1;
         // Frames older than this are gone now; so are the transitions that need them.
-        let oldest_kept = self.frames_written.saturating_sub(self.frame_capacity as u64);
+        let oldest_kept = self
+            .frames_written
+            .saturating_sub(self.frame_capacity as u64);
         while self.first < self.end && self.oldest_frame(self.first) < oldest_kept {
             self.first += 1;
         }
@@ -316,10 +346,16 @@ impl ReplayBuffer {
     /// Writes the stack ending at frame `newest` as network input into `out` (`obs_len` values).
     fn stack_into(&self, newest: u64, position: u64, out: &mut [f32]) {
         let n = self.frame_len;
-        for (chunk, frame) in out.chunks_exact_mut(n).zip(self.stack_frames(newest, position)) {
+        for (chunk, frame) in out
+            .chunks_exact_mut(n)
+            .zip(self.stack_frames(newest, position))
+        {
             let at = (frame % self.frame_capacity as u64) as usize * n;
             match &self.frames {
-                Frames::U8(v) => chunk.iter_mut().zip(&v[at..at + n]).for_each(|(o, &b)| *o = b as f32 * (1.0 / 255.0)),
+                Frames::U8(v) => chunk
+                    .iter_mut()
+                    .zip(&v[at..at + n])
+                    .for_each(|(o, &b)| *o = b as f32 * (1.0 / 255.0)),
                 Frames::F32(v) => chunk.copy_from_slice(&v[at..at + n]),
             }
         }
@@ -328,13 +364,31 @@ impl ReplayBuffer {
     /// The stack ending at frame `newest` as an observation.
     fn stack_obs(&self, newest: u64, position: u64) -> Obs {
         let n = self.frame_len;
-        let mut shape = if self.stack > 1 { vec![self.stack] } else { vec![] };
+        let mut shape = if self.stack > 1 {
+            vec![self.stack]
+        } else {
+            vec![]
+        };
         shape.extend_from_slice(&self.frame_shape);
-        let frames: Vec<usize> =
-            self.stack_frames(newest, position).map(|f| (f % self.frame_capacity as u64) as usize * n).collect();
+        let frames: Vec<usize> = self
+            .stack_frames(newest, position)
+            .map(|f| (f % self.frame_capacity as u64) as usize * n)
+            .collect();
         match &self.frames {
-            Frames::U8(v) => Obs::u8(&shape, frames.iter().flat_map(|&at| v[at..at + n].iter().copied()).collect()),
-            Frames::F32(v) => Obs::f32(&shape, frames.iter().flat_map(|&at| v[at..at + n].iter().copied()).collect()),
+            Frames::U8(v) => Obs::u8(
+                &shape,
+                frames
+                    .iter()
+                    .flat_map(|&at| v[at..at + n].iter().copied())
+                    .collect(),
+            ),
+            Frames::F32(v) => Obs::f32(
+                &shape,
+                frames
+                    .iter()
+                    .flat_map(|&at| v[at..at + n].iter().copied())
+                    .collect(),
+            ),
         }
     }
 
@@ -372,7 +426,11 @@ impl ReplayBuffer {
             let slot = (t % self.capacity as u64) as usize;
             let (frame, position) = (self.frame_of[slot], self.position[slot] as u64);
             self.stack_into(frame, position, &mut batch.obs[i * len..(i + 1) * len]);
-            self.stack_into(frame + 1, position + 1, &mut batch.next_obs[i * len..(i + 1) * len]);
+            self.stack_into(
+                frame + 1,
+                position + 1,
+                &mut batch.next_obs[i * len..(i + 1) * len],
+            );
             batch.actions.push(self.actions[slot] as usize);
             batch.rewards.push(self.shaped[slot]);
             batch.terminated.push(self.flags[slot] & TERMINATED != 0);
@@ -397,7 +455,10 @@ impl ReplayBuffer {
             self.frames.len() as u64,
             self.frame_of.len() as u64,
         ];
-        for v in header.into_iter().chain(self.frame_shape.iter().map(|&d| d as u64)) {
+        for v in header
+            .into_iter()
+            .chain(self.frame_shape.iter().map(|&d| d as u64))
+        {
             w.write_all(&v.to_le_bytes())?;
         }
         match &self.frames {
@@ -417,16 +478,25 @@ impl ReplayBuffer {
     pub fn read_from(r: &mut impl Read) -> Result<ReplayBuffer> {
         let mut magic = [0u8; 8];
         r.read_exact(&mut magic)?;
-        anyhow::ensure!(&magic == MAGIC, "not an rlrt replay buffer (or a different version)");
+        anyhow::ensure!(
+            &magic == MAGIC,
+            "not an rlrt replay buffer (or a different version)"
+        );
         let mut h = [0u64; 12];
         for v in h.iter_mut() {
             *v = read_u64(r)?;
         }
-        let [capacity, stack, rank, bytes, frames_written, first, end, open, current_frame, current_position, n_frames, n_slots] = h;
-        let frame_shape: Vec<usize> = (0..rank).map(|_| read_u64(r).map(|d| d as usize)).collect::<Result<_>>()?;
-        let mut buf = ReplayBuffer::new(capacity as usize, stack as usize, &frame_shape, bytes == 1)?;
+        let [capacity, stack, rank, bytes, frames_written, first, end, open, current_frame, current_position, n_frames, n_slots] =
+            h;
+        let frame_shape: Vec<usize> = (0..rank)
+            .map(|_| read_u64(r).map(|d| d as usize))
+            .collect::<Result<_>>()?;
+        let mut buf =
+            ReplayBuffer::new(capacity as usize, stack as usize, &frame_shape, bytes == 1)?;
         anyhow::ensure!(
-            n_frames as usize <= buf.frame_capacity * buf.frame_len && n_slots <= capacity && first <= end,
+            n_frames as usize <= buf.frame_capacity * buf.frame_len
+                && n_slots <= capacity
+                && first <= end,
             "replay buffer file is inconsistent"
         );
         match &mut buf.frames {
@@ -437,11 +507,16 @@ impl ReplayBuffer {
             Frames::F32(v) => v.extend(read_le::<4>(r, n_frames as usize)?.map(f32::from_le_bytes)),
         }
         let n = n_slots as usize;
-        buf.frame_of.extend(read_le::<8>(r, n)?.map(u64::from_le_bytes));
-        buf.position.extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
-        buf.actions.extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
-        buf.rewards.extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
-        buf.shaped.extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+        buf.frame_of
+            .extend(read_le::<8>(r, n)?.map(u64::from_le_bytes));
+        buf.position
+            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+        buf.actions
+            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+        buf.rewards
+            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+        buf.shaped
+            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
         buf.flags.resize(n, 0);
         r.read_exact(&mut buf.flags)?;
         buf.frames_written = frames_written;
@@ -466,7 +541,10 @@ fn write_slot<T: Copy>(store: &mut Vec<T>, at: usize, src: &[T]) {
     }
 }
 
-fn write_le<const N: usize>(w: &mut impl Write, items: impl Iterator<Item = [u8; N]>) -> Result<()> {
+fn write_le<const N: usize>(
+    w: &mut impl Write,
+    items: impl Iterator<Item = [u8; N]>,
+) -> Result<()> {
     for b in items {
         w.write_all(&b)?;
     }
@@ -482,5 +560,9 @@ fn read_u64(r: &mut impl Read) -> Result<u64> {
 fn read_le<const N: usize>(r: &mut impl Read, n: usize) -> Result<impl Iterator<Item = [u8; N]>> {
     let mut bytes = vec![0u8; n * N];
     r.read_exact(&mut bytes)?;
-    Ok((0..n).map(move |i| bytes[i * N..(i + 1) * N].try_into().expect("chunk of N bytes")))
+    Ok((0..n).map(move |i| {
+        bytes[i * N..(i + 1) * N]
+            .try_into()
+            .expect("chunk of N bytes")
+    }))
 }

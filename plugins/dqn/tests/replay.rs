@@ -13,7 +13,10 @@ const SIDE: usize = 3;
 
 /// A frame whose every pixel encodes (episode, step), so a wrong frame is visible.
 fn frame(episode: usize, step: usize) -> Obs {
-    Obs::u8(&[SIDE, SIDE], vec![(episode * 50 + step) as u8; SIDE * SIDE])
+    Obs::u8(
+        &[SIDE, SIDE],
+        vec![(episode * 50 + step) as u8; SIDE * SIDE],
+    )
 }
 
 /// Episode `e` of `len` steps, pushed through `FrameStack(4)` and into `buf` as the agent does
@@ -26,9 +29,20 @@ fn push_episode(buf: &mut ReplayBuffer, e: usize, len: usize, end: End) -> Vec<S
     for t in 0..len {
         let next = stack.step(frame(e, t + 1)).unwrap();
         let last = t + 1 == len;
-        let (terminated, truncated) = (last && end == End::Terminated, last && end == End::Truncated);
+        let (terminated, truncated) = (
+            last && end == End::Terminated,
+            last && end == End::Truncated,
+        );
         let (action, reward) = ((e + t) % 3, t as f32);
-        buf.push(action, reward, reward + 0.5, Frame::newest(&next, SIDE * SIDE), terminated, truncated).unwrap();
+        buf.push(
+            action,
+            reward,
+            reward + 0.5,
+            Frame::newest(&next, SIDE * SIDE),
+            terminated,
+            truncated,
+        )
+        .unwrap();
         seen.push(StoredTransition {
             obs: obs.clone(),
             action,
@@ -64,7 +78,12 @@ fn stacks_at_episode_starts_repeat_the_first_frame_and_never_cross_episodes() {
     let first_of_2 = &buf.get(6).unwrap().obs;
     assert_eq!(first_of_2.as_u8().unwrap(), &[100u8; K * SIDE * SIDE][..]);
     let second_of_2 = buf.get(7).unwrap().obs;
-    let pixels: Vec<u8> = second_of_2.as_u8().unwrap().chunks(SIDE * SIDE).map(|f| f[0]).collect();
+    let pixels: Vec<u8> = second_of_2
+        .as_u8()
+        .unwrap()
+        .chunks(SIDE * SIDE)
+        .map(|f| f[0])
+        .collect();
     assert_eq!(pixels, vec![100, 100, 100, 101]);
 }
 
@@ -74,7 +93,16 @@ fn ring_wraps_around_and_keeps_the_newest_transitions() {
     let mut buf = ReplayBuffer::new(capacity, K, &[SIDE, SIDE], true).unwrap();
     let mut seen = Vec::new();
     for e in 0..7 {
-        seen.extend(push_episode(&mut buf, e, 3 + e % 4, if e % 2 == 0 { End::Terminated } else { End::Truncated }));
+        seen.extend(push_episode(
+            &mut buf,
+            e,
+            3 + e % 4,
+            if e % 2 == 0 {
+                End::Terminated
+            } else {
+                End::Truncated
+            },
+        ));
     }
     assert!(seen.len() > 2 * capacity);
     assert_eq!(buf.len(), capacity);
@@ -92,7 +120,11 @@ fn very_short_episodes_drop_old_transitions_instead_of_corrupting_frames() {
     for e in 0..200 {
         seen.extend(push_episode(&mut buf, e % 5, 1, End::Terminated));
     }
-    assert!(buf.len() < capacity && buf.len() >= capacity / 2, "len {}", buf.len());
+    assert!(
+        buf.len() < capacity && buf.len() >= capacity / 2,
+        "len {}",
+        buf.len()
+    );
     assert_eq!(stored(&buf), seen[seen.len() - buf.len()..]);
 }
 
@@ -101,10 +133,21 @@ fn terminated_and_truncated_are_kept_apart_and_only_terminated_stops_bootstrappi
     let mut buf = ReplayBuffer::new(100, K, &[SIDE, SIDE], true).unwrap();
     push_episode(&mut buf, 1, 3, End::Terminated);
     push_episode(&mut buf, 2, 4, End::Truncated);
-    let flags: Vec<(bool, bool)> = stored(&buf).iter().map(|t| (t.terminated, t.truncated)).collect();
+    let flags: Vec<(bool, bool)> = stored(&buf)
+        .iter()
+        .map(|t| (t.terminated, t.truncated))
+        .collect();
     assert_eq!(
         flags,
-        vec![(false, false), (false, false), (true, false), (false, false), (false, false), (false, false), (false, true)]
+        vec![
+            (false, false),
+            (false, false),
+            (true, false),
+            (false, false),
+            (false, false),
+            (false, false),
+            (false, true)
+        ]
     );
     // Sampled batches carry `terminated` only; the truncated transition bootstraps from its true
     // last observation.
@@ -113,11 +156,22 @@ fn terminated_and_truncated_are_kept_apart_and_only_terminated_stops_bootstrappi
     for i in 0..500 {
         let newest_next = batch.next_obs[(i + 1) * obs_len - 1];
         let newest = batch.obs[(i + 1) * obs_len - 1];
-        let (episode_step_next, episode_step) = ((newest_next * 255.0).round() as u32, (newest * 255.0).round() as u32);
-        assert_eq!(episode_step_next, episode_step + 1, "next_obs is one frame after obs");
+        let (episode_step_next, episode_step) = (
+            (newest_next * 255.0).round() as u32,
+            (newest * 255.0).round() as u32,
+        );
+        assert_eq!(
+            episode_step_next,
+            episode_step + 1,
+            "next_obs is one frame after obs"
+        );
         let terminal = episode_step_next == 50 + 3;
         assert_eq!(batch.terminated[i], terminal);
-        assert_eq!(batch.rewards[i], (episode_step % 50) as f32 + 0.5, "batches carry the shaped reward");
+        assert_eq!(
+            batch.rewards[i],
+            (episode_step % 50) as f32 + 0.5,
+            "batches carry the shaped reward"
+        );
     }
     assert!(batch.terminated.iter().any(|&t| t) && batch.terminated.iter().any(|&t| !t));
 }
@@ -127,7 +181,11 @@ fn memory_for_96x96_grayscale_stacks_is_within_five_percent_of_one_frame_per_tra
     for n in [1_000, 10_000, 100_000] {
         let buf = ReplayBuffer::new(n, 4, &[96, 96], true).unwrap();
         let bound = 1.05 * n as f64 * 9216.0;
-        assert!((buf.memory_bytes() as f64) <= bound, "{n}: {} > {bound}", buf.memory_bytes());
+        assert!(
+            (buf.memory_bytes() as f64) <= bound,
+            "{n}: {} > {bound}",
+            buf.memory_bytes()
+        );
         // Against a naive buffer that stores obs and next_obs stacks: about 8× smaller.
         assert!(buf.memory_bytes() * 7 < n * 2 * 4 * 9216);
     }
@@ -145,7 +203,8 @@ fn filled_buffer_allocates_no_more_than_its_estimate() {
         buf.begin_episode(Frame::newest(&obs, 9216)).unwrap();
         for t in 0..100 {
             let next = stack.step(img(e + t)).unwrap();
-            buf.push(0, 1.0, 1.0, Frame::newest(&next, 9216), false, t == 99).unwrap();
+            buf.push(0, 1.0, 1.0, Frame::newest(&next, 9216), false, t == 99)
+                .unwrap();
         }
     }
     assert_eq!(buf.len(), n);
@@ -153,7 +212,11 @@ fn filled_buffer_allocates_no_more_than_its_estimate() {
     buf.write_to(&mut bytes).unwrap();
     // The bound: 1.05 × N × 9216 plus a constant (k + 2 frames of slack in the ring, headers).
     let constant = 6.0 * 9216.0 + 1024.0;
-    assert!((bytes.len() as f64) <= 1.05 * n as f64 * 9216.0 + constant, "saved {} bytes", bytes.len());
+    assert!(
+        (bytes.len() as f64) <= 1.05 * n as f64 * 9216.0 + constant,
+        "saved {} bytes",
+        bytes.len()
+    );
     assert!(bytes.len() <= buf.memory_bytes() + 1024);
 }
 
@@ -164,7 +227,8 @@ fn plain_vector_observations_are_stored_once_each() {
     let o0 = v(0.0);
     buf.begin_episode(Frame::newest(&o0, 4)).unwrap();
     for t in 1..=5 {
-        buf.push(1, 1.0, 2.0, Frame::newest(&v(t as f32), 4), t == 5, false).unwrap();
+        buf.push(1, 1.0, 2.0, Frame::newest(&v(t as f32), 4), t == 5, false)
+            .unwrap();
     }
     for t in 0..5 {
         let s = buf.get(t).unwrap();
@@ -189,20 +253,35 @@ fn saved_buffer_reads_back_identical() {
     assert_eq!(back, buf);
     let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
     assert_eq!(back.sample(64, &mut r1), buf.sample(64, &mut r2));
-    assert!(ReplayBuffer::read_from(&mut &bytes[..bytes.len() - 1]).is_err(), "a truncated file is an error");
+    assert!(
+        ReplayBuffer::read_from(&mut &bytes[..bytes.len() - 1]).is_err(),
+        "a truncated file is an error"
+    );
 }
 
 #[test]
 fn float_frames_round_trip_and_wrong_frames_are_errors() {
     let mut buf = ReplayBuffer::new(8, 2, &[3], false).unwrap();
     buf.begin_episode(Frame::F32(&[1.0, 2.0, 3.0])).unwrap();
-    assert!(buf.push(0, 0.0, 0.0, Frame::F32(&[1.0]), false, false).is_err());
-    assert!(buf.push(0, 0.0, 0.0, Frame::U8(&[1, 2, 3]), false, false).is_err());
-    buf.push(0, 0.0, 0.0, Frame::F32(&[4.0, 5.0, 6.0]), true, false).unwrap();
-    assert!(buf.push(0, 0.0, 0.0, Frame::F32(&[4.0, 5.0, 6.0]), false, false).is_err(), "push after the episode ended");
+    assert!(buf
+        .push(0, 0.0, 0.0, Frame::F32(&[1.0]), false, false)
+        .is_err());
+    assert!(buf
+        .push(0, 0.0, 0.0, Frame::U8(&[1, 2, 3]), false, false)
+        .is_err());
+    buf.push(0, 0.0, 0.0, Frame::F32(&[4.0, 5.0, 6.0]), true, false)
+        .unwrap();
+    assert!(
+        buf.push(0, 0.0, 0.0, Frame::F32(&[4.0, 5.0, 6.0]), false, false)
+            .is_err(),
+        "push after the episode ended"
+    );
     let t = buf.get(0).unwrap();
     assert_eq!(t.obs, Obs::f32(&[2, 3], vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0]));
-    assert_eq!(t.next_obs, Obs::f32(&[2, 3], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
+    assert_eq!(
+        t.next_obs,
+        Obs::f32(&[2, 3], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    );
     let mut bytes = Vec::new();
     buf.write_to(&mut bytes).unwrap();
     assert_eq!(ReplayBuffer::read_from(&mut bytes.as_slice()).unwrap(), buf);
