@@ -9,10 +9,22 @@ fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
-            "--threads" => opts.threads = args.next().ok_or_else(|| anyhow::anyhow!("--threads needs a value"))?.parse()?,
-            "--iters" => opts.iters = args.next().ok_or_else(|| anyhow::anyhow!("--iters needs a value"))?.parse()?,
+            "--threads" => {
+                opts.threads = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--threads needs a value"))?
+                    .parse()?
+            }
+            "--iters" => {
+                opts.iters = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--iters needs a value"))?
+                    .parse()?
+            }
             "--no-torch" => opts.torch = false,
-            other => anyhow::bail!("unknown argument {other} (use --threads N, --iters N, --no-torch)"),
+            other => {
+                anyhow::bail!("unknown argument {other} (use --threads N, --iters N, --no-torch)")
+            }
         }
     }
     for record in run_with(&opts)? {

@@ -37,7 +37,11 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> BenchOptions {
-        BenchOptions { threads: threads::DEFAULT_THREADS, iters: 15, torch: true }
+        BenchOptions {
+            threads: threads::DEFAULT_THREADS,
+            iters: 15,
+            torch: true,
+        }
     }
 }
 
@@ -88,16 +92,27 @@ fn torch_version() -> Result<String, String> {
 
 /// Runs one workload in PyTorch: (median ms, peak RSS MB).
 fn torch_run(workload: &str, threads: usize, iters: usize) -> anyhow::Result<(f64, f64)> {
-    let script = std::env::temp_dir().join(format!("rlrt_nn_torch_bench_{}.py", std::process::id()));
+    let script =
+        std::env::temp_dir().join(format!("rlrt_nn_torch_bench_{}.py", std::process::id()));
     std::fs::write(&script, TORCH_SCRIPT)?;
-    let out = Command::new("python3").arg(&script).args([workload, &threads.to_string(), &iters.to_string()]).output();
+    let out = Command::new("python3")
+        .arg(&script)
+        .args([workload, &threads.to_string(), &iters.to_string()])
+        .output();
     let _ = std::fs::remove_file(&script);
     let out = out?;
-    anyhow::ensure!(out.status.success(), "torch_bench.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    anyhow::ensure!(
+        out.status.success(),
+        "torch_bench.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout.lines().last().unwrap_or_default();
     let v: serde_json::Value = serde_json::from_str(line)?;
-    let get = |k: &str| v[k].as_f64().ok_or_else(|| anyhow::anyhow!("torch_bench.py printed no {k}"));
+    let get = |k: &str| {
+        v[k].as_f64()
+            .ok_or_else(|| anyhow::anyhow!("torch_bench.py printed no {k}"))
+    };
     Ok((get("ms")?, get("peak_rss_mb")?))
 }
 
@@ -119,28 +134,30 @@ struct Measured {
 
 fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
     let spec = QNetSpec::nature_cnn(20);
-    let cfg = DqnConfig { max_grad_norm: None, ..DqnConfig::default() };
+    let cfg = DqnConfig {
+        max_grad_norm: None,
+        ..DqnConfig::default()
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let reset = reset_peak_rss();
     let mut learner = DqnLearner::new(&spec, cfg, 0)?;
     let batch = dqn_batch(learner.online().obs_len(), 128, 20, &mut rng);
     let warmup = 3;
-    let mut batches: Vec<DqnBatch> = (0..iters + warmup).map(|_| batch.clone()).collect();
-    drop(batch);
-    let mut err = None;
-    let ms = median_ms(
-        || {
-            if let Err(e) = learner.train_step(batches.pop().expect("enough batches")) {
-                err = Some(e);
-            }
-        },
-        iters,
-        warmup,
-    );
-    if let Some(e) = err {
-        return Err(e);
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..warmup + iters.max(1) {
+        // The batch is copied outside the timed region (a replay buffer builds a fresh one).
+        let b = batch.clone();
+        let t = Instant::now();
+        learner.train_step(b)?;
+        if i >= warmup {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
     }
-    Ok(Measured { ms, peak_mb: reset.then(peak_rss_mb).flatten() })
+    times.sort_by(f64::total_cmp);
+    Ok(Measured {
+        ms: times[times.len() / 2],
+        peak_mb: reset.then(peak_rss_mb).flatten(),
+    })
 }
 
 fn bench_dqn_forward(iters: usize) -> anyhow::Result<Measured> {
@@ -162,14 +179,27 @@ fn bench_vae_train(iters: usize) -> anyhow::Result<Measured> {
     let n = 128;
     let images: Vec<f32> = (0..n * vae.image_len()).map(|_| rng.gen()).collect();
     let eps = standard_normal(n * vae.latent(), &mut rng);
-    let ms = median_ms(|| drop(vae.train_step(&mut adam, images.clone(), eps.clone(), 1.0)), iters, 2);
-    Ok(Measured { ms, peak_mb: reset.then(peak_rss_mb).flatten() })
+    let ms = median_ms(
+        || {
+            vae.train_step(&mut adam, images.clone(), eps.clone(), 1.0);
+        },
+        iters,
+        2,
+    );
+    Ok(Measured {
+        ms,
+        peak_mb: reset.then(peak_rss_mb).flatten(),
+    })
 }
 
 /// Runs every workload in Rust, each followed by PyTorch when available.
 pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
     threads::set_num_threads(opts.threads)?;
-    let torch = if opts.torch { torch_version() } else { Err("PyTorch reference disabled".into()) };
+    let torch = if opts.torch {
+        torch_version()
+    } else {
+        Err("PyTorch reference disabled".into())
+    };
     let mut records = Vec::new();
     type Workload = fn(usize) -> anyhow::Result<Measured>;
     let workloads: [(&str, Workload, usize); 3] = [
@@ -191,13 +221,19 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
             Err(why) => format!("{} threads, median of {iters}; no reference: {why}", opts.threads),
         };
         let ref_ms = reference.as_ref().ok().map(|((ms, _), _)| *ms);
-        records.push(BenchRecord::new(GROUP, &format!("{name}_ms"), rust.ms, "ms").with_reference(ref_ms).with_note(note.clone()));
+        records.push(
+            BenchRecord::new(GROUP, &format!("{name}_ms"), rust.ms, "ms")
+                .with_reference(ref_ms)
+                .with_note(note.clone()),
+        );
         if let Some(peak) = rust.peak_mb {
             let ref_peak = reference.as_ref().ok().map(|((_, mb), _)| *mb);
             records.push(
                 BenchRecord::new(GROUP, &format!("{name}_peak_rss_mb"), peak, "MB")
                     .with_reference(ref_peak)
-                    .with_note(format!("peak resident memory of the process during the workload; {note}")),
+                    .with_note(format!(
+                        "peak resident memory of the process during the workload; {note}"
+                    )),
             );
         }
     }

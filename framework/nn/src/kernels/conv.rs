@@ -85,6 +85,7 @@ pub fn conv2d_forward<E: Float>(
     let parts = threads::split_mut(y, &ranges, o * pos);
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
         let nb = chunk_images(pos);
+        let mut scratch = Vec::<E>::new();
         let mut cols = vec![E::ZERO; kp * nb * pos];
         let mut tmp = if nb > 1 {
             vec![E::ZERO; o * nb * pos]
@@ -97,7 +98,7 @@ pub fn conv2d_forward<E: Float>(
             let m = count * pos;
             for j in 0..count {
                 let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                im2col(g, img, &mut cols, m, j * pos);
+                im2col(g, img, &mut cols, m, j * pos, &mut scratch);
             }
             let out = &mut y[(i - range.start) * o * pos..(i - range.start + count) * o * pos];
             if count == 1 {
@@ -163,6 +164,7 @@ pub fn conv2d_backward<E: Float>(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
             let nb = chunk_images(pos);
+            let mut scratch = Vec::<E>::new();
             let mut pdw = vec![E::ZERO; o * kp];
             let mut pdb = vec![E::ZERO; o];
             let mut cols = vec![E::ZERO; kp * nb * pos];
@@ -182,7 +184,7 @@ pub fn conv2d_backward<E: Float>(
                 let m = count * pos;
                 for j in 0..count {
                     let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                    im2col(g, img, &mut cols, m, j * pos);
+                    im2col(g, img, &mut cols, m, j * pos, &mut scratch);
                 }
                 let dy_chunk = &dy[i * o * pos..(i + count) * o * pos];
                 let dyc: &[E] = if count == 1 {
@@ -334,6 +336,7 @@ pub fn conv_transpose2d_backward<E: Float>(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
             let nb = chunk_images(pos);
+            let mut scratch = Vec::<E>::new();
             let mut pdw = vec![E::ZERO; w.len()];
             let mut pdb = vec![E::ZERO; o];
             let mut dcols = vec![E::ZERO; kp * nb * pos];
@@ -354,7 +357,7 @@ pub fn conv_transpose2d_backward<E: Float>(
                 let m = count * pos;
                 for j in 0..count {
                     let img = &dy[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                    im2col(g, img, &mut dcols, m, j * pos);
+                    im2col(g, img, &mut dcols, m, j * pos, &mut scratch);
                     for c in 0..o {
                         let mut s = E::ZERO;
                         for v in &img[c * plane..(c + 1) * plane] {

@@ -88,10 +88,67 @@ impl ConvGeometry {
 }
 
 /// Writes the patch matrix of image `x` into columns `col0..col0 + positions` of `cols`
-/// (rows of length `ld`).
-pub fn im2col<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: usize, col0: usize) {
+/// (rows of length `ld`). `scratch` is reused between calls (strided convolutions only).
+///
+/// With a stride `s > 1`, each padded input row is first split into its `s` phases (every
+/// `s`-th element); a patch row then reads `out_w` consecutive elements of one phase, so every
+/// copy is contiguous.
+pub fn im2col<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    cols: &mut [E],
+    ld: usize,
+    col0: usize,
+    scratch: &mut Vec<E>,
+) {
     assert_eq!(x.len(), g.input_len());
+    if g.stride == 1 {
+        return im2col_unit_stride(g, x, cols, ld, col0);
+    }
     let (k, s, p) = (g.kernel, g.stride, g.padding);
+    let (h, w, ow) = (g.height, g.width, g.out_w);
+    // Phase `r` of padded row `iy` holds padded[iy][j·s + r] for j < phase_len.
+    let phase_len = (w + 2 * p).div_ceil(s);
+    let row_len = s * phase_len;
+    scratch.clear();
+    scratch.resize(g.channels * h * row_len, E::ZERO);
+    for (src, dst) in x.chunks_exact(w).zip(scratch.chunks_exact_mut(row_len)) {
+        for r in 0..s {
+            // Padded positions j ≡ r (mod s) with p ≤ j < p + w, i.e. source index j − p.
+            let first = (r + s - p % s) % s;
+            if first >= w {
+                continue;
+            }
+            let phase = &mut dst[r * phase_len + (first + p) / s..(r + 1) * phase_len];
+            for (d, v) in phase.iter_mut().zip(src[first..].iter().step_by(s)) {
+                *d = *v;
+            }
+        }
+    }
+    for c in 0..g.channels {
+        let plane = &scratch[c * h * row_len..(c + 1) * h * row_len];
+        for ky in 0..k {
+            for kx in 0..k {
+                let row = (c * k + ky) * k + kx;
+                let dst_row = &mut cols[row * ld + col0..row * ld + col0 + g.positions()];
+                let (phase, shift) = (kx % s, kx / s);
+                for oy in 0..g.out_h {
+                    let dst = &mut dst_row[oy * ow..(oy + 1) * ow];
+                    let iy = (oy * s + ky) as isize - p as isize;
+                    if iy < 0 || iy >= h as isize {
+                        dst.fill(E::ZERO);
+                        continue;
+                    }
+                    let start = iy as usize * row_len + phase * phase_len + shift;
+                    dst.copy_from_slice(&plane[start..start + ow]);
+                }
+            }
+        }
+    }
+}
+
+fn im2col_unit_stride<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: usize, col0: usize) {
+    let (k, p) = (g.kernel, g.padding);
     let (h, w, ow) = (g.height, g.width, g.out_w);
     for c in 0..g.channels {
         let plane = &x[c * h * w..(c + 1) * h * w];
@@ -102,7 +159,7 @@ pub fn im2col<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: usize, co
                 let dst_row = &mut cols[row * ld + col0..row * ld + col0 + g.positions()];
                 for oy in 0..g.out_h {
                     let dst = &mut dst_row[oy * ow..(oy + 1) * ow];
-                    let iy = (oy * s + ky) as isize - p as isize;
+                    let iy = (oy + ky) as isize - p as isize;
                     if iy < 0 || iy >= h as isize {
                         dst.fill(E::ZERO);
                         continue;
@@ -111,15 +168,8 @@ pub fn im2col<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: usize, co
                     dst[..lo].fill(E::ZERO);
                     dst[hi..].fill(E::ZERO);
                     if hi > lo {
-                        let first = lo * s + kx - p;
-                        if s == 1 {
-                            dst[lo..hi].copy_from_slice(&src[first..first + hi - lo]);
-                        } else {
-                            for (d, v) in dst[lo..hi].iter_mut().zip(src[first..].iter().step_by(s))
-                            {
-                                *d = *v;
-                            }
-                        }
+                        let first = lo + kx - p;
+                        dst[lo..hi].copy_from_slice(&src[first..first + hi - lo]);
                     }
                 }
             }
