@@ -167,3 +167,46 @@ fn env_frames_match_gymnasium() {
     println!("step-50 human frame: mean |Δ| {d:.3}");
     assert!(d <= 2.0, "human frame mean abs difference {d}");
 }
+
+/// `ref_metrics.py`'s pixel classes: green = G ≥ R+50 and G ≥ B+50; black = all channels < 10.
+fn green_black(px: &[u8]) -> (f64, f64) {
+    let (mut g, mut b) = (0, 0);
+    for p in px.chunks_exact(3) {
+        let (r, gg, bb) = (p[0] as i32, p[1] as i32, p[2] as i32);
+        g += (gg >= r + 50 && gg >= bb + 50) as u32;
+        b += (r < 10 && gg < 10 && bb < 10) as u32;
+    }
+    let n = (px.len() / 3) as f64;
+    (g as f64 / n, b as f64 / n)
+}
+
+#[test]
+fn green_and_black_fractions_over_100_seeds() {
+    let m = common::metrics();
+    let t = &m["tracks"];
+    let mut env = CarRacing::new(CarRacingConfig::default()).unwrap();
+    let (mut g0, mut b0, mut g50) = (0.0, 0.0, 0.0);
+    for s in 0..100 {
+        let (obs, _) = env.reset(Some(s)).unwrap();
+        let (g, b) = green_black(obs.as_u8().unwrap());
+        g0 += g / 100.0;
+        b0 += b / 100.0;
+        for _ in 0..49 {
+            env.step_controls([0.0, 0.0, 0.0]);
+        }
+        let obs = env.step(&rlrt_core::Action::Continuous(vec![0.0; 3])).unwrap().obs;
+        g50 += green_black(&obs.as_u8().unwrap()[..84 * 96 * 3]).0 / 100.0;
+    }
+    let want = |k: &str| t[k].as_f64().unwrap();
+    println!(
+        "reset green {g0:.4} black {b0:.4}, step-50 green {g50:.4} (Gymnasium {} {} {})",
+        want("reset_obs_green_fraction_mean"),
+        want("reset_obs_black_fraction_mean"),
+        want("step50_obs_green_fraction_mean_top84rows")
+    );
+    // We draw no anti-aliased outlines (gfxdraw.aapolygon), so road edges are a fraction of a
+    // window pixel thinner: measured 0.2 % more green. Tolerance 0.5 % of the frame.
+    assert!((g0 - want("reset_obs_green_fraction_mean")).abs() < 0.005);
+    assert!((b0 - want("reset_obs_black_fraction_mean")).abs() < 0.005);
+    assert!((g50 - want("step50_obs_green_fraction_mean_top84rows")).abs() < 0.005);
+}
