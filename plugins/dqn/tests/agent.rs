@@ -49,7 +49,11 @@ fn same_seed_gives_the_same_numbers_and_another_seed_does_not() {
         trace
     };
     let (a, b, c) = (run(7), run(7), run(8));
-    assert!(a.updates.len() > 100, "only {} learning steps", a.updates.len());
+    assert!(
+        a.updates.len() > 100,
+        "only {} learning steps",
+        a.updates.len()
+    );
     assert_eq!(a, b);
     assert_ne!(a.updates, c.updates);
 }
@@ -85,12 +89,19 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     train_episodes(&mut b, &mut env, cut, total, &mut trace_b);
     b.save(&dir_b.join("final")).unwrap();
 
-    assert!(trace_a.updates.len() >= 300, "only {} learning steps", trace_a.updates.len());
+    assert!(
+        trace_a.updates.len() >= 300,
+        "only {} learning steps",
+        trace_a.updates.len()
+    );
     assert!(trace_b.updates.len() > trace_a.updates.len() / 2);
     assert_eq!(trace_a.actions, trace_b.actions);
     assert_eq!(trace_a.updates, trace_b.updates);
     assert_eq!(trace_a.returns, trace_b.returns);
-    assert!(a.replay().pushed() > a.replay().capacity() as u64, "the replay ring wrapped");
+    assert!(
+        a.replay().pushed() > a.replay().capacity() as u64,
+        "the replay ring wrapped"
+    );
     for file in ["networks.safetensors", "replay.bin", "state.json"] {
         let fa = std::fs::read(dir_a.join("final").join(file)).unwrap();
         let fb = std::fs::read(dir_b.join("final").join(file)).unwrap();
@@ -99,7 +110,10 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     let learn_a = std::fs::read_to_string(dir_a.join("learn.csv")).unwrap();
     let learn_b = std::fs::read_to_string(dir_b.join("learn.csv")).unwrap();
     assert!(learn_a.lines().count() > 10);
-    assert_eq!(learn_a, learn_b, "learn.csv lost or repeated rows across the resume");
+    assert_eq!(
+        learn_a, learn_b,
+        "learn.csv lost or repeated rows across the resume"
+    );
     let _ = std::fs::remove_dir_all(&dir_a);
     let _ = std::fs::remove_dir_all(&dir_b);
 }
@@ -111,13 +125,21 @@ fn greedy_acting_and_values_leave_the_state_alone_and_values_are_max_q() {
     let mut agent = build(&small_config(), &obs_space, &act, 3, &dir);
     let mut env = CartPole::new(CartPoleConfig::default(), 0);
     train_episodes(&mut agent, &mut env, 0, 20, &mut Trace::default());
-    let batch: Vec<Obs> = (0..5).map(|i| Obs::f32(&[4], vec![0.01 * i as f32, 0.1, -0.02, 0.3])).collect();
+    let batch: Vec<Obs> = (0..5)
+        .map(|i| Obs::f32(&[4], vec![0.01 * i as f32, 0.1, -0.02, 0.3]))
+        .collect();
     let values = agent.values(&batch).unwrap().unwrap();
     for (obs, v) in batch.iter().zip(&values) {
         let q = agent.online().q_values(obs.as_f32().unwrap());
-        assert_eq!(*v, q.iter().cloned().fold(f32::NEG_INFINITY, f32::max) as f64);
+        assert_eq!(
+            *v,
+            q.iter().cloned().fold(f32::NEG_INFINITY, f32::max) as f64
+        );
         let greedy = agent.act(obs, ActMode::Greedy).unwrap().index().unwrap();
-        assert_eq!(q[greedy], q.iter().cloned().fold(f32::NEG_INFINITY, f32::max));
+        assert_eq!(
+            q[greedy],
+            q.iter().cloned().fold(f32::NEG_INFINITY, f32::max)
+        );
     }
     // Greedy acting draws nothing from the agent's random stream.
     let dir2 = temp_dir("values-2");
@@ -129,17 +151,27 @@ fn greedy_acting_and_values_leave_the_state_alone_and_values_are_max_q() {
     agent.save(&dir2).unwrap();
     assert_eq!(before, std::fs::read(dir2.join("state.json")).unwrap());
     let m = agent.state_metrics();
-    assert!(m["epsilon"] < 1.0 && m["epsilon"] >= 0.05, "epsilon {}", m["epsilon"]);
+    assert!(
+        m["epsilon"] < 1.0 && m["epsilon"] >= 0.05,
+        "epsilon {}",
+        m["epsilon"]
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&dir2);
 }
 
 /// Runs `steps` steps of random 40×40 pixel frames through `FrameStack(4)` into `agent`.
-fn feed_pixels(agent: &mut rlrt_dqn::DqnAgent, rng: &mut ChaCha8Rng, episodes: usize, len: usize) -> Vec<f64> {
+fn feed_pixels(
+    agent: &mut rlrt_dqn::DqnAgent,
+    rng: &mut ChaCha8Rng,
+    episodes: usize,
+    len: usize,
+) -> Vec<f64> {
     let mut losses = Vec::new();
     for _ in 0..episodes {
         let mut stack = FrameStack::new(4).unwrap();
-        let frame = |rng: &mut ChaCha8Rng| Obs::u8(&[40, 40], (0..1600).map(|_| rng.gen::<u8>()).collect());
+        let frame =
+            |rng: &mut ChaCha8Rng| Obs::u8(&[40, 40], (0..1600).map(|_| rng.gen::<u8>()).collect());
         let mut obs = stack.reset(frame(rng)).unwrap();
         agent.begin_episode(&obs).unwrap();
         for t in 0..len {
@@ -170,22 +202,42 @@ fn feed_pixels(agent: &mut rlrt_dqn::DqnAgent, rng: &mut ChaCha8Rng, episodes: u
 fn pixel_stacks_use_the_cnn_store_one_frame_per_step_and_resume_exactly() {
     let obs_space = Space::pixels(&[4, 40, 40]);
     let act = Space::Discrete(3);
-    let cfg = DqnConfig { batch_size: 8, warmup_steps: 16, replay_capacity: 64, train_freq: 2, ..DqnConfig::default() };
+    let cfg = DqnConfig {
+        batch_size: 8,
+        warmup_steps: 16,
+        replay_capacity: 64,
+        train_freq: 2,
+        ..DqnConfig::default()
+    };
     let dir = temp_dir("pixels");
     let mut a = build(&cfg, &obs_space, &act, 5, &dir);
-    assert!(matches!(a.online().spec(), rlrt_nn::QNetSpec::NatureCnn { channels: 4, height: 40, width: 40, n_actions: 3 }));
+    assert!(matches!(
+        a.online().spec(),
+        rlrt_nn::QNetSpec::NatureCnn {
+            channels: 4,
+            height: 40,
+            width: 40,
+            n_actions: 3
+        }
+    ));
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let losses = feed_pixels(&mut a, &mut rng, 2, 20);
     assert!(!losses.is_empty() && losses.iter().all(|l| l.is_finite()));
     assert_eq!(a.replay().stack(), 4, "frames are deduplicated");
     assert_eq!(a.replay().len(), 40);
-    assert!(a.replay().memory_bytes() < 64 * 1600 * 2, "about one 40×40 frame per transition");
+    assert!(
+        a.replay().memory_bytes() < 64 * 1600 * 2,
+        "about one 40×40 frame per transition"
+    );
 
     a.save(&dir.join("ckpt")).unwrap();
     let mut b = build(&cfg, &obs_space, &act, 5, &dir);
     b.load(&dir.join("ckpt")).unwrap();
     let (mut r1, mut r2) = (rng.clone(), rng);
-    assert_eq!(feed_pixels(&mut a, &mut r1, 1, 30), feed_pixels(&mut b, &mut r2, 1, 30));
+    assert_eq!(
+        feed_pixels(&mut a, &mut r1, 1, 30),
+        feed_pixels(&mut b, &mut r2, 1, 30)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -200,11 +252,22 @@ fn stacked_float_observations_are_deduplicated_and_non_stacks_stored_whole() {
     a.begin_episode(&obs).unwrap();
     let next = stack.step(Obs::f32(&[2], vec![3.0, 4.0])).unwrap();
     let action = Action::Discrete(1);
-    let t = Transition { obs: &obs, action: &action, reward: 1.0, shaped_reward: 1.5, next_obs: &next, terminated: true, truncated: false };
+    let t = Transition {
+        obs: &obs,
+        action: &action,
+        reward: 1.0,
+        shaped_reward: 1.5,
+        next_obs: &next,
+        terminated: true,
+        truncated: false,
+    };
     a.observe(&t).unwrap();
     assert_eq!(a.replay().stack(), 3);
     let stored = a.replay().get(0).unwrap();
-    assert_eq!((stored.obs, stored.next_obs, stored.shaped_reward), (obs.clone(), next.clone(), 1.5));
+    assert_eq!(
+        (stored.obs, stored.next_obs, stored.shaped_reward),
+        (obs.clone(), next.clone(), 1.5)
+    );
 
     // A [3, 2] observation whose rows differ at reset is not a stack: stored whole.
     let mut b = build(&small_config(), &Space::vector(&[3, 2]), &act, 1, &dir);
@@ -212,13 +275,23 @@ fn stacked_float_observations_are_deduplicated_and_non_stacks_stored_whole() {
     b.begin_episode(&first).unwrap();
     assert_eq!(b.replay().stack(), 1);
     let next = Obs::f32(&[3, 2], vec![0.0; 6]);
-    b.observe(&Transition { next_obs: &next, obs: &first, ..t }).unwrap();
+    b.observe(&Transition {
+        next_obs: &next,
+        obs: &first,
+        ..t
+    })
+    .unwrap();
     assert_eq!(b.replay().get(0).unwrap().next_obs, next);
 
     // Observations that contradict the stack are an error, not silently wrong replay.
     let mut c = build(&small_config(), &Space::vector(&[3, 2]), &act, 1, &dir);
     c.begin_episode(&obs).unwrap();
     let bad = Obs::f32(&[3, 2], vec![9.0; 6]);
-    assert!(c.observe(&Transition { next_obs: &bad, ..t }).is_err());
+    assert!(c
+        .observe(&Transition {
+            next_obs: &bad,
+            ..t
+        })
+        .is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -18,11 +18,22 @@ pub fn temp_dir(name: &str) -> PathBuf {
 }
 
 /// Builds a DQN agent for the given spaces.
-pub fn build(cfg: &DqnConfig, obs: &Space, actions: &Space, seed: u64, stage_dir: &Path) -> DqnAgent {
+pub fn build(
+    cfg: &DqnConfig,
+    obs: &Space,
+    actions: &Space,
+    seed: u64,
+    stage_dir: &Path,
+) -> DqnAgent {
     let ctx = AgentContext {
         observation_space: obs,
         action_space: actions,
-        build: BuildContext { seed, stage_dir, artifacts: &NoArtifacts, progress: &NoProgress },
+        build: BuildContext {
+            seed,
+            stage_dir,
+            artifacts: &NoArtifacts,
+            progress: &NoProgress,
+        },
     };
     DqnAgent::new(cfg.clone(), &ctx).unwrap()
 }
@@ -44,7 +55,13 @@ pub fn episode_seed(e: u64) -> u64 {
 }
 
 /// Trains `agent` on `env` for episodes `from..to`, appending to `trace`.
-pub fn train_episodes(agent: &mut DqnAgent, env: &mut dyn Env, from: u64, to: u64, trace: &mut Trace) {
+pub fn train_episodes(
+    agent: &mut DqnAgent,
+    env: &mut dyn Env,
+    from: u64,
+    to: u64,
+    trace: &mut Trace,
+) {
     for e in from..to {
         let (mut obs, _) = env.reset(Some(episode_seed(e))).unwrap();
         agent.begin_episode(&obs).unwrap();
