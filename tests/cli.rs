@@ -33,7 +33,7 @@ fn good_scenario_runs_and_writes_the_run_directory() {
     let mut lines = episodes.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "episode,env_steps,wall_time_s,return,length,shaped_return,loss,epsilon,mean_q,steps_per_s"
+        "episode,env_steps,wall_time_s,return,length,shaped_return,loss,epsilon,mean_q,steps_per_s,env_time_s,shaper_time_s,agent_time_s"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 30);
@@ -112,7 +112,8 @@ fn resume_truncates_rows_after_the_checkpoint_and_continues_identically() {
     std::fs::write(part.join("run.ron"), run_ron).unwrap();
     let csv = part.join("train/episodes.csv");
     let mut text_csv = std::fs::read_to_string(&csv).unwrap();
-    text_csv += "21,999,0.1,1,1,,,,,1\n22,999,0.1,1,1,,,,,1\n23,999,0.1,1,1,,,,,1\n";
+    text_csv +=
+        "21,999,0.1,1,1,,,,,1,0,0,0\n22,999,0.1,1,1,,,,,1,0,0,0\n23,999,0.1,1,1,,,,,1,0,0,0\n";
     std::fs::write(&csv, text_csv).unwrap();
 
     let o = rlrt(&["run", "--resume", part.to_str().unwrap()]);

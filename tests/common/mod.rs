@@ -80,7 +80,12 @@ pub fn csv_without_time(path: &Path) -> Vec<Vec<String>> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !matches!(header[i], "wall_time_s" | "steps_per_s"))
+        .filter(|&i| {
+            !matches!(
+                header[i],
+                "wall_time_s" | "steps_per_s" | "env_time_s" | "shaper_time_s" | "agent_time_s"
+            )
+        })
         .collect();
     lines
         .map(|l| {

@@ -219,7 +219,7 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
     let symbol = plugin::declaration_symbol(&crate_name(file));
     // SAFETY: we only take the symbol's address; it is read as raw bytes until checked.
     let ptr: *const u8 = match unsafe { lib.get::<*const u8>(symbol.as_bytes()) } {
-        Ok(sym) => *sym as *const u8,
+        Ok(sym) => *sym,
         Err(_) => {
             return Err(PluginError::NotAPlugin {
                 file: file.to_path_buf(),

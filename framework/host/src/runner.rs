@@ -26,7 +26,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Columns of `episodes.csv`.
-pub const EPISODE_COLUMNS: [&str; 10] = [
+/// The last three split the episode's wall time by component: env stepping (with the agent's
+/// view), the shaper, and the agent (acting, observing and learning).
+pub const EPISODE_COLUMNS: [&str; 13] = [
     "episode",
     "env_steps",
     "wall_time_s",
@@ -37,6 +39,9 @@ pub const EPISODE_COLUMNS: [&str; 10] = [
     "epsilon",
     "mean_q",
     "steps_per_s",
+    "env_time_s",
+    "shaper_time_s",
+    "agent_time_s",
 ];
 /// Columns of `eval.csv`.
 pub const EVAL_COLUMNS: [&str; 8] = [
@@ -437,9 +442,13 @@ fn train(
         }
         let (mut ret, mut shaped_ret, mut len) = (0.0, 0.0, 0u64);
         let mut learned: Vec<Metrics> = Vec::new();
+        let (mut env_time, mut shaper_time, mut agent_time) = (0.0, 0.0, 0.0);
         loop {
+            let t0 = Instant::now();
             let action = agent.act(&obs, ActMode::Explore)?;
+            let t1 = Instant::now();
             let (step, next_obs) = pipeline.step(&action)?;
+            let t2 = Instant::now();
             let f = match shaper.as_mut() {
                 Some(s) => s.shape(&ShapeInput {
                     obs: &raw,
@@ -451,6 +460,7 @@ fn train(
                 })?,
                 None => 0.0,
             };
+            let t3 = Instant::now();
             let budget_cut = matches!(t.budget, Budget::Steps(n) if at.env_steps + 1 >= n);
             let truncated = step.truncated || (budget_cut && !step.terminated);
             if !step.reward.is_finite() || !f.is_finite() {
@@ -481,6 +491,10 @@ fn train(
                 }
                 learned.push(m);
             }
+            let t4 = Instant::now();
+            env_time += (t2 - t1).as_secs_f64();
+            shaper_time += (t3 - t2).as_secs_f64();
+            agent_time += (t1 - t0 + (t4 - t3)).as_secs_f64();
             ret += step.reward;
             shaped_ret += step.reward + f;
             len += 1;
@@ -514,6 +528,9 @@ fn train(
             state.get("epsilon").copied().into(),
             mean("mean_q").into(),
             sps.into(),
+            env_time.into(),
+            shaper_time.into(),
+            agent_time.into(),
         ])?;
         recent.push_back(ret);
         if recent.len() > 20 {
@@ -535,20 +552,20 @@ fn train(
         );
 
         if let (Some(e), Some(p), Some(csv)) = (&eval, eval_pipeline.as_mut(), eval_csv.as_mut()) {
-            if e.every_episodes > 0 && at.episodes % e.every_episodes == 0 {
+            if e.every_episodes > 0 && at.episodes.is_multiple_of(e.every_episodes) {
                 evaluate(e, p, agent.as_mut(), &at, elapsed(&started), csv)?;
             }
         }
         at.wall_time_s = elapsed(&started);
         at.episode_rows = episodes_csv.rows();
         at.eval_rows = eval_csv.as_ref().map_or(0, |c| c.rows());
-        if t.checkpoint_every > 0 && at.episodes % t.checkpoint_every == 0 {
+        if t.checkpoint_every > 0 && at.episodes.is_multiple_of(t.checkpoint_every) {
             checkpoint(&ckpt, agent.as_ref(), &at)?;
         }
     };
     // Final evaluation and checkpoint.
     if let (Some(e), Some(p), Some(csv)) = (&eval, eval_pipeline.as_mut(), eval_csv.as_mut()) {
-        let last_done = e.every_episodes > 0 && at.episodes % e.every_episodes == 0;
+        let last_done = e.every_episodes > 0 && at.episodes.is_multiple_of(e.every_episodes);
         if !last_done && stopped != "interrupted" {
             evaluate(e, p, agent.as_mut(), &at, elapsed(&started), csv)?;
         }
@@ -658,6 +675,10 @@ fn collect(
     let started = Instant::now();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(stage_seed);
     let mut writer = dataset::Writer::create(&dir.join("frames.rlds"), &p.agent_space, c.steps)?;
+    // Per frame: the action taken in it, the reward that followed, and 1 where an episode ended
+    // after it (what sequence models such as an MDN-RNN need besides the frames).
+    let mut steps_writer =
+        dataset::Writer::create(&dir.join("steps.rlds"), &Space::vector(&[3]), c.steps)?;
     let (mut episodes, mut steps) = (0u64, 0u64);
     let (_, mut obs) = p.reset(seed::episode_seed(stage_seed, 0))?;
     let mut action = rng.gen_range(0..n_actions);
@@ -678,8 +699,13 @@ fn collect(
             }
         };
         let (step, next) = p.step(&Action::Discrete(action))?;
+        let ended = step.terminated || step.truncated;
+        steps_writer.push(&Obs::f32(
+            &[3],
+            vec![action as f32, step.reward as f32, ended as u8 as f32],
+        ))?;
         obs = next;
-        if step.terminated || step.truncated {
+        if ended {
             episodes += 1;
             obs = p.reset(seed::episode_seed(stage_seed, episodes))?.1;
         }
@@ -688,6 +714,7 @@ fn collect(
         }
     }
     writer.finish()?;
+    steps_writer.finish()?;
     Ok(StageStatus {
         stage: c.name.clone(),
         completed: true,

@@ -221,7 +221,7 @@ pub fn conv2d_backward<E: Float>(
                         let k0 = (i - range.start + j) * g.input_len();
                         let img = &mut dx[k0..k0 + g.input_len()];
                         img.fill(E::ZERO);
-                        col2im(g, &dcols, m, j * pos, img);
+                        col2im(g, &dcols, m, j * pos, img, &mut scratch);
                     }
                 }
                 i += count;
@@ -259,6 +259,7 @@ pub fn conv_transpose2d_forward<E: Float>(
     let parts = threads::split_mut(y, &ranges, g.input_len());
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
         let nb = chunk_images(pos);
+        let mut scratch = Vec::<E>::new();
         let mut cols = vec![E::ZERO; kp * nb * pos];
         let mut xc = if nb > 1 {
             vec![E::ZERO; ci * nb * pos]
@@ -291,7 +292,7 @@ pub fn conv_transpose2d_forward<E: Float>(
                 let k0 = (i - range.start + j) * g.input_len();
                 let img = &mut y[k0..k0 + g.input_len()];
                 img.fill(E::ZERO);
-                col2im(g, &cols, m, j * pos, img);
+                col2im(g, &cols, m, j * pos, img, &mut scratch);
                 let plane = g.height * g.width;
                 for (c, bias) in b.iter().enumerate() {
                     img[c * plane..(c + 1) * plane]

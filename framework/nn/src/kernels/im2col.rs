@@ -178,10 +178,57 @@ fn im2col_unit_stride<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: u
 }
 
 /// Adds columns `col0..col0 + positions` of the patch matrix `cols` (rows of length `ld`) back
-/// onto image `x`: the adjoint of [`im2col`].
-pub fn col2im<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x: &mut [E]) {
+/// onto image `x`: the adjoint of [`im2col`]. `scratch` is reused between calls.
+///
+/// With a stride `s > 1` the sums are gathered in the phase-split layout of [`im2col`]
+/// (contiguous adds) and then written back to `x`.
+pub fn col2im<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x: &mut [E], scratch: &mut Vec<E>) {
     assert_eq!(x.len(), g.input_len());
+    if g.stride == 1 {
+        return col2im_unit_stride(g, cols, ld, col0, x);
+    }
     let (k, s, p) = (g.kernel, g.stride, g.padding);
+    let (h, w, ow) = (g.height, g.width, g.out_w);
+    let phase_len = (w + 2 * p).div_ceil(s);
+    let row_len = s * phase_len;
+    scratch.clear();
+    scratch.resize(g.channels * h * row_len, E::ZERO);
+    for c in 0..g.channels {
+        let plane = &mut scratch[c * h * row_len..(c + 1) * h * row_len];
+        for ky in 0..k {
+            for kx in 0..k {
+                let row = (c * k + ky) * k + kx;
+                let src_row = &cols[row * ld + col0..row * ld + col0 + g.positions()];
+                let (phase, shift) = (kx % s, kx / s);
+                for oy in 0..g.out_h {
+                    let iy = (oy * s + ky) as isize - p as isize;
+                    if iy < 0 || iy >= h as isize {
+                        continue;
+                    }
+                    let start = iy as usize * row_len + phase * phase_len + shift;
+                    for (d, v) in plane[start..start + ow].iter_mut().zip(&src_row[oy * ow..(oy + 1) * ow]) {
+                        *d += *v;
+                    }
+                }
+            }
+        }
+    }
+    for (dst, src) in x.chunks_exact_mut(w).zip(scratch.chunks_exact(row_len)) {
+        for r in 0..s {
+            let first = (r + s - p % s) % s;
+            if first >= w {
+                continue;
+            }
+            let phase = &src[r * phase_len + (first + p) / s..(r + 1) * phase_len];
+            for (d, v) in dst[first..].iter_mut().step_by(s).zip(phase) {
+                *d += *v;
+            }
+        }
+    }
+}
+
+fn col2im_unit_stride<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x: &mut [E]) {
+    let (k, p) = (g.kernel, g.padding);
     let (h, w, ow) = (g.height, g.width, g.out_w);
     for c in 0..g.channels {
         let plane = &mut x[c * h * w..(c + 1) * h * w];
@@ -194,21 +241,15 @@ pub fn col2im<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x:
                 }
                 let src_row = &cols[row * ld + col0..row * ld + col0 + g.positions()];
                 for oy in 0..g.out_h {
-                    let iy = (oy * s + ky) as isize - p as isize;
+                    let iy = (oy + ky) as isize - p as isize;
                     if iy < 0 || iy >= h as isize {
                         continue;
                     }
                     let src = &src_row[oy * ow + lo..oy * ow + hi];
                     let dst = &mut plane[iy as usize * w..(iy as usize + 1) * w];
-                    let first = lo * s + kx - p;
-                    if s == 1 {
-                        for (d, v) in dst[first..first + hi - lo].iter_mut().zip(src) {
-                            *d += *v;
-                        }
-                    } else {
-                        for (d, v) in dst[first..].iter_mut().step_by(s).zip(src) {
-                            *d += *v;
-                        }
+                    let first = lo + kx - p;
+                    for (d, v) in dst[first..first + hi - lo].iter_mut().zip(src) {
+                        *d += *v;
                     }
                 }
             }
