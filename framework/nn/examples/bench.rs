@@ -1,6 +1,6 @@
 //! Runs the `nn` benchmark and prints one JSON line per measurement.
 //!
-//! `cargo run --release -p rlrt-nn --example bench [-- --threads N --iters N --no-torch]`
+//! `cargo run --release -p rlrt-nn --example bench [-- --threads N --iters N --rounds N --no-torch]`
 
 use rlrt_nn::bench::{run_with, BenchOptions};
 
@@ -21,9 +21,17 @@ fn main() -> anyhow::Result<()> {
                     .ok_or_else(|| anyhow::anyhow!("--iters needs a value"))?
                     .parse()?
             }
+            "--rounds" => {
+                opts.rounds = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--rounds needs a value"))?
+                    .parse()?
+            }
             "--no-torch" => opts.torch = false,
             other => {
-                anyhow::bail!("unknown argument {other} (use --threads N, --iters N, --no-torch)")
+                anyhow::bail!(
+                    "unknown argument {other} (use --threads N, --iters N, --rounds N, --no-torch)"
+                )
             }
         }
     }

@@ -33,6 +33,9 @@ pub struct BenchOptions {
     pub iters: usize,
     /// Run the PyTorch reference when available.
     pub torch: bool,
+    /// Rounds of (Rust, then PyTorch) per workload; each side reports its best round median,
+    /// which makes the comparison robust to other load on the machine.
+    pub rounds: usize,
 }
 
 impl Default for BenchOptions {
@@ -41,6 +44,7 @@ impl Default for BenchOptions {
             threads: threads::DEFAULT_THREADS,
             iters: 15,
             torch: true,
+            rounds: 3,
         }
     }
 }
@@ -208,17 +212,38 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
         ("vae_train_step_b128", bench_vae_train, opts.iters),
     ];
     for (name, workload, iters) in workloads {
-        let rust = workload(iters)?;
-        let reference = match &torch {
-            Ok(version) => match torch_run(name, opts.threads, iters) {
-                Ok(r) => Ok((r, version.clone())),
-                Err(e) => Err(format!("PyTorch run failed: {e}")),
-            },
-            Err(why) => Err(why.clone()),
-        };
+        let mut rust: Option<Measured> = None;
+        let mut reference: Result<((f64, f64), String), String> = Err(String::new());
+        for _ in 0..opts.rounds.max(1) {
+            let m = workload(iters)?;
+            rust = Some(match rust {
+                Some(best) => Measured {
+                    ms: best.ms.min(m.ms),
+                    peak_mb: match (best.peak_mb, m.peak_mb) {
+                        (Some(a), Some(b)) => Some(a.max(b)),
+                        (a, b) => a.or(b),
+                    },
+                },
+                None => m,
+            });
+            reference = match &torch {
+                Ok(version) => match (torch_run(name, opts.threads, iters), &reference) {
+                    (Ok((ms, mb)), Ok(((best_ms, best_mb), _))) => {
+                        Ok(((ms.min(*best_ms), mb.max(*best_mb)), version.clone()))
+                    }
+                    (Ok(r), Err(_)) => Ok((r, version.clone())),
+                    (Err(e), _) => Err(format!("PyTorch run failed: {e}")),
+                },
+                Err(why) => Err(why.clone()),
+            };
+        }
+        let rust = rust.expect("at least one round");
         let note = match &reference {
-            Ok((_, v)) => format!("{} threads, median of {iters}; reference: PyTorch {v} CPU, same workload, run right after", opts.threads),
-            Err(why) => format!("{} threads, median of {iters}; no reference: {why}", opts.threads),
+            Ok((_, v)) => format!(
+                "{} threads, best of {} round medians of {iters}; reference: PyTorch {v} CPU, same workload, run right after each round",
+                opts.threads, opts.rounds
+            ),
+            Err(why) => format!("{} threads, best of {} round medians of {iters}; no reference: {why}", opts.threads, opts.rounds),
         };
         let ref_ms = reference.as_ref().ok().map(|((ms, _), _)| *ms);
         records.push(

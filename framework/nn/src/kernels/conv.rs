@@ -84,7 +84,7 @@ pub fn conv2d_forward<E: Float>(
     let ranges = threads::ranges(n, threads::num_threads());
     let parts = threads::split_mut(y, &ranges, o * pos);
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
-        let nb = chunk_images(pos);
+        let nb = chunk_images(pos).min(range.len());
         let mut scratch = Vec::<E>::new();
         let mut cols = vec![E::ZERO; kp * nb * pos];
         let mut tmp = if nb > 1 {
@@ -163,7 +163,7 @@ pub fn conv2d_backward<E: Float>(
     let partials = threads::map(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
-            let nb = chunk_images(pos);
+            let nb = chunk_images(pos).min(range.len());
             let mut scratch = Vec::<E>::new();
             let mut pdw = vec![E::ZERO; o * kp];
             let mut pdb = vec![E::ZERO; o];
@@ -258,7 +258,7 @@ pub fn conv_transpose2d_forward<E: Float>(
     let ranges = threads::ranges(n, threads::num_threads());
     let parts = threads::split_mut(y, &ranges, g.input_len());
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
-        let nb = chunk_images(pos);
+        let nb = chunk_images(pos).min(range.len());
         let mut scratch = Vec::<E>::new();
         let mut cols = vec![E::ZERO; kp * nb * pos];
         let mut xc = if nb > 1 {
@@ -336,7 +336,7 @@ pub fn conv_transpose2d_backward<E: Float>(
     let partials = threads::map(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
-            let nb = chunk_images(pos);
+            let nb = chunk_images(pos).min(range.len());
             let mut scratch = Vec::<E>::new();
             let mut pdw = vec![E::ZERO; w.len()];
             let mut pdb = vec![E::ZERO; o];

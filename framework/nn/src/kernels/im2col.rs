@@ -182,7 +182,14 @@ fn im2col_unit_stride<E: Float>(g: &ConvGeometry, x: &[E], cols: &mut [E], ld: u
 ///
 /// With a stride `s > 1` the sums are gathered in the phase-split layout of [`im2col`]
 /// (contiguous adds) and then written back to `x`.
-pub fn col2im<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x: &mut [E], scratch: &mut Vec<E>) {
+pub fn col2im<E: Float>(
+    g: &ConvGeometry,
+    cols: &[E],
+    ld: usize,
+    col0: usize,
+    x: &mut [E],
+    scratch: &mut Vec<E>,
+) {
     assert_eq!(x.len(), g.input_len());
     if g.stride == 1 {
         return col2im_unit_stride(g, cols, ld, col0, x);
@@ -206,7 +213,10 @@ pub fn col2im<E: Float>(g: &ConvGeometry, cols: &[E], ld: usize, col0: usize, x:
                         continue;
                     }
                     let start = iy as usize * row_len + phase * phase_len + shift;
-                    for (d, v) in plane[start..start + ow].iter_mut().zip(&src_row[oy * ow..(oy + 1) * ow]) {
+                    for (d, v) in plane[start..start + ow]
+                        .iter_mut()
+                        .zip(&src_row[oy * ow..(oy + 1) * ow])
+                    {
                         *d += *v;
                     }
                 }

@@ -1,0 +1,28 @@
+//! Runs batch-1 greedy actions (Nature CNN) in a loop, for profiling with `perf`.
+//!
+//! `cargo run --release -p rlrt-nn --example profile_act -- [calls]`
+
+use rlrt_nn::{ActSnapshot, QNetSpec, QNetwork};
+
+fn main() -> anyhow::Result<()> {
+    let calls: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(2000);
+    let q = QNetwork::new(&QNetSpec::nature_cnn(20), 0)?;
+    let snap = ActSnapshot::new(&q);
+    let obs: Vec<f32> = (0..snap.obs_len())
+        .map(|i| (i % 97) as f32 / 97.0)
+        .collect();
+    let mut sink = 0;
+    let t = std::time::Instant::now();
+    for _ in 0..calls {
+        sink += snap.greedy(&obs);
+    }
+    println!(
+        "{:.3} ms per call ({sink})",
+        t.elapsed().as_secs_f64() * 1e3 / calls as f64
+    );
+    Ok(())
+}
