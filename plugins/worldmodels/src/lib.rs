@@ -1,0 +1,6 @@
+//! # rlrt-worldmodels
+//!
+//! World Models (Ha & Schmidhuber 2018) as rlrt components.
+pub mod cmaes;
+pub mod eigen;
+pub mod rng;
