@@ -1,0 +1,137 @@
+//! Figures: mean curves with 95 % bands, one colour per agent, drawn with `plotters` into PNG
+//! files. Text is drawn with DejaVu Sans, shipped in `assets/` (no system fonts needed).
+
+use crate::curves::Band;
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Width of every figure, pixels.
+pub const WIDTH: u32 = 1000;
+/// Height of every figure, pixels.
+pub const HEIGHT: u32 = 600;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in, so this cannot fail except for a corrupt asset.
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            eprintln!("warning: the shipped font could not be loaded; figure labels are missing");
+        }
+    });
+}
+
+/// Colours of the agents' curves, in order (Tableau 10).
+pub const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// One curve of a figure.
+pub struct Series<'a> {
+    /// Legend label.
+    pub label: String,
+    /// The curve and its band.
+    pub band: &'a Band,
+}
+
+fn bounds(series: &[Series<'_>]) -> (f64, f64, f64, f64) {
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in series {
+        for i in 0..s.band.x.len() {
+            x = (x.0.min(s.band.x[i]), x.1.max(s.band.x[i]));
+            y = (y.0.min(s.band.lo[i]), y.1.max(s.band.hi[i]));
+        }
+    }
+    if !x.0.is_finite() {
+        x = (0.0, 1.0);
+        y = (0.0, 1.0);
+    }
+    if x.1 <= x.0 {
+        x.1 = x.0 + 1.0;
+    }
+    if y.1 <= y.0 {
+        y = (y.0 - 1.0, y.1 + 1.0);
+    }
+    let pad = 0.05 * (y.1 - y.0);
+    (x.0.min(0.0), x.1, y.0 - pad, y.1 + pad)
+}
+
+/// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`.
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> Result<()> {
+    register_font();
+    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (x0, x1, y0, y1) = bounds(series);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, s) in series.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let b = s.band;
+        if b.x.is_empty() {
+            continue;
+        }
+        if b.repetitions > 1 {
+            let mut outline: Vec<(f64, f64)> =
+                b.x.iter().copied().zip(b.lo.iter().copied()).collect();
+            outline.extend(b.x.iter().copied().zip(b.hi.iter().copied()).rev());
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    color.mix(0.2).filled(),
+                )))
+                .map_err(|e| err(&e))?;
+        }
+        let label = format!("{} (n = {})", s.label, b.repetitions);
+        chart
+            .draw_series(LineSeries::new(
+                b.x.iter().copied().zip(b.mean.iter().copied()),
+                color.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
