@@ -58,7 +58,7 @@ pub fn gymnasium_steps_per_s() -> Result<(f64, String), String> {
 }
 
 /// Steps/s of `env` under Gymnasium's random continuous policy for about `secs` seconds.
-/// `repeat`: steps per drawn observation (1 = every frame drawn).
+/// `repeat`: steps per drawn observation (1 = every frame drawn, 0 = none drawn).
 fn measure(env: &mut CarRacing, repeat: usize, secs: f64) -> anyhow::Result<f64> {
     let mut sampler = NumpyRng::new(0);
     let mut sample = || -> [f64; 3] {
@@ -72,7 +72,11 @@ fn measure(env: &mut CarRacing, repeat: usize, secs: f64) -> anyhow::Result<f64>
         for _ in 0..100 {
             let a = sample();
             let mut done = false;
-            if repeat == 1 {
+            if repeat == 0 {
+                let o = env.step_controls(a);
+                n += 1;
+                done = o.terminated || o.truncated;
+            } else if repeat == 1 {
                 let s = env.step(&Action::Continuous(a.iter().map(|&v| v as f32).collect()))?;
                 n += 1;
                 done = s.terminated || s.truncated;
@@ -105,6 +109,7 @@ pub fn run_with(seconds: f64, with_reference: bool) -> anyhow::Result<Vec<BenchR
     let mut env = CarRacing::with_seed(CarRacingConfig::default(), 0)?;
     let every = measure(&mut env, 1, seconds)?;
     let repeat3 = measure(&mut env, 3, seconds)?;
+    let physics = measure(&mut env, 0, seconds)?;
     let reference = if with_reference {
         gymnasium_steps_per_s()
     } else {
@@ -133,5 +138,12 @@ pub fn run_with(seconds: f64, with_reference: bool) -> anyhow::Result<Vec<BenchR
         .with_note(format!(
             "{note}; only every third frame drawn (Gymnasium draws every frame regardless)"
         )),
+        BenchRecord::new(
+            "env",
+            "carracing_steps_per_s_no_drawing",
+            physics,
+            "steps/s",
+        )
+        .with_note("single thread, random continuous actions; physics, contacts and rules only"),
     ])
 }

@@ -146,7 +146,7 @@ impl Raster {
         }
         let j0 = self.row_of_y[f0 as usize];
         let j1 = self.row_of_y[(f1 + 1) as usize];
-        let mut ints: [i64; 16] = [0; 16];
+        let mut ints: [i32; 16] = [0; 16];
         for j in j0..j1 {
             let fy = self.win_row[j];
             let y = if flipped { WINDOW_H - 1 - fy } else { fy };
@@ -175,11 +175,12 @@ impl Raster {
                     FillRule::Draw => (y >= y1 && y < y2) || (y == maxy && y2 == maxy),
                 };
                 if hit && k < ints.len() {
-                    let (y, y1, y2, x1, x2) =
-                        (y as i64, y1 as i64, y2 as i64, x1 as i64, x2 as i64);
+                    // C `int` arithmetic, as SDL_gfx and pygame compute it.
                     ints[k] = match rule {
-                        FillRule::Gfx => ((65536 * (y - y1)) / (y2 - y1)) * (x2 - x1) + 65536 * x1,
-                        FillRule::Draw => (y - y1) * (x2 - x1) / (y2 - y1) + x1,
+                        FillRule::Gfx => (65536i32.wrapping_mul(y - y1) / (y2 - y1))
+                            .wrapping_mul(x2 - x1)
+                            .wrapping_add(65536i32.wrapping_mul(x1)),
+                        FillRule::Draw => (y - y1).wrapping_mul(x2 - x1) / (y2 - y1) + x1,
                     };
                     k += 1;
                 }
@@ -198,7 +199,7 @@ impl Raster {
                     }
                     FillRule::Draw => (pair[0], pair[1]),
                 };
-                self.span(j, xa as i32, xb as i32, colour);
+                self.span(j, xa, xb, colour);
             }
             if rule == FillRule::Draw {
                 // horizontal edges strictly inside the polygon's row range

@@ -176,6 +176,18 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// The world point at the centre of the visible world area (pre-flip rows 100..800) and
+    /// the radius of a circle around it that holds the whole area, in metres.
+    fn view_circle(&self, hull_pos: Vec2) -> (Vec2, f64) {
+        // pre-flip (500, 450) is 250 px below the car's (500, 200) in window terms
+        let d = 250.0 / self.zoom;
+        // inverse rotation of (0, d): R(−angle)·(0, d) with angle = −hull_angle
+        let c = [hull_pos[0] + self.sin * d, hull_pos[1] + self.cos * d];
+        (c, (500.0f64.hypot(350.0) + 2.0) / self.zoom)
+    }
+}
+
 /// Reusable buffers for drawing polygons.
 #[derive(Debug, Default, Clone)]
 pub struct Scratch {
@@ -231,6 +243,11 @@ pub fn draw(r: &mut Raster, scene: &Scene<'_>, s: &mut Scratch) {
         false,
         s,
     );
+    // Polygons whose first corner is farther from the view than the view's radius plus the
+    // largest polygon's size (a grass patch's diagonal, 23.6 m) cannot be visible.
+    let (vc, vr) = cam.view_circle(scene.hull_pos);
+    let reach = (vr + 24.0).powi(2);
+    let near = |p: Vec2| (p[0] - vc[0]).powi(2) + (p[1] - vc[1]).powi(2) <= reach;
     let grass = r.colour(scene.grass);
     let g = GRASS_DIM;
     for gx in (-20..20).step_by(2) {
@@ -242,12 +259,16 @@ pub fn draw(r: &mut Raster, scene: &Scene<'_>, s: &mut Scratch) {
                 [g * x, g * y + g],
                 [g * x + g, g * y + g],
             ];
-            draw_world(r, &cam, &quad, FillRule::Gfx, grass, true, s);
+            if near(quad[0]) {
+                draw_world(r, &cam, &quad, FillRule::Gfx, grass, true, s);
+            }
         }
     }
     for (quad, colour) in scene.road {
-        let c = r.colour(*colour);
-        draw_world(r, &cam, quad, FillRule::Gfx, c, true, s);
+        if near(quad[0]) {
+            let c = r.colour(*colour);
+            draw_world(r, &cam, quad, FillRule::Gfx, c, true, s);
+        }
     }
     for poly in scene.car {
         let c = r.colour(poly.colour);

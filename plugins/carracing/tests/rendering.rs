@@ -82,6 +82,12 @@ fn exported_scenes_match_gymnasium_frames() {
         let (no_text, _) = common::frame_diff(&got, &want, 0..96, &common::score_text);
         println!("frame {k}: mean |Δ| all {all:.3} (≤3: {close_all:.4}), world rows {world:.3} (≤3: {close_world:.4}), without score {no_text:.3}");
         assert!(no_text <= 2.0, "frame {k}: mean abs difference {no_text}");
+        // For the record: fewer samples per pixel (the default is 4 × 4).
+        for ss in [1, 2] {
+            let got = draw_scene_frame(&scene, k, ss);
+            let (world, close) = common::frame_diff(&got, &want, 0..84, &|_, _| false);
+            println!("    supersample {ss}: world rows {world:.3} (≤3: {close:.4})");
+        }
     }
 }
 
@@ -194,7 +200,10 @@ fn green_and_black_fractions_over_100_seeds() {
         for _ in 0..49 {
             env.step_controls([0.0, 0.0, 0.0]);
         }
-        let obs = env.step(&rlrt_core::Action::Continuous(vec![0.0; 3])).unwrap().obs;
+        let obs = env
+            .step(&rlrt_core::Action::Continuous(vec![0.0; 3]))
+            .unwrap()
+            .obs;
         g50 += green_black(&obs.as_u8().unwrap()[..84 * 96 * 3]).0 / 100.0;
     }
     let want = |k: &str| t[k].as_f64().unwrap();
