@@ -273,7 +273,7 @@ impl DqnAgent {
 
         // Soft target update: θ' ← (1 − τ)·θ' + τ·θ.
         self.updates += 1;
-        if self.updates % c.target_update_every == 0 {
+        if self.updates.is_multiple_of(c.target_update_every) {
             self.target.soft_update(&self.online, c.tau as f32);
         }
         Ok(UpdateStats {
@@ -404,7 +404,7 @@ impl Agent for DqnAgent {
         let c = &self.cfg;
         let due = self.pending
             && self.env_steps >= c.warmup_steps
-            && self.env_steps % c.train_freq == 0
+            && self.env_steps.is_multiple_of(c.train_freq)
             && self.replay.len() >= c.batch_size;
         self.pending = false;
         if !due {

@@ -15,6 +15,7 @@
 //! state, stacked latent vectors) through an MLP of `hidden` layers.
 
 pub mod agent;
+pub mod bench;
 pub mod replay;
 
 use rlrt_core::prelude::*;
