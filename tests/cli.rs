@@ -133,6 +133,34 @@ fn resume_truncates_rows_after_the_checkpoint_and_continues_identically() {
 }
 
 #[test]
+fn completed_stages_are_reused_from_the_cache_unless_fresh() {
+    let (dir, path) = scenario_file(GOOD);
+    let p = path.to_str().unwrap();
+    let cache = dir.path().join("cache");
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["run", p, "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = rlrt_with_cache(&root(), &cache, &args);
+        assert!(o.status.success(), "{:?}", text(&o));
+        (text(&o), csv_without_time(&out.join("train/episodes.csv")))
+    };
+    let ((first, _), rows1) = run("one", &[]);
+    assert!(!first.contains("reused from the cache"), "{first}");
+    let ((second, _), rows2) = run("two", &[]);
+    assert!(second.contains("reused from the cache"), "{second}");
+    assert_eq!(rows1, rows2);
+    let ((third, _), rows3) = run("three", &["--fresh"]);
+    assert!(!third.contains("reused from the cache"), "{third}");
+    assert_eq!(rows1, rows3, "recomputing gives the same numbers");
+    let ((other, _), _) = run("four", &["--seed", "9"]);
+    assert!(
+        !other.contains("reused from the cache"),
+        "another seed is another artifact: {other}"
+    );
+}
+
+#[test]
 fn typo_in_a_field_name_names_line_column_and_suggestion() {
     let (_d, path) = scenario_file(&GOOD.replace("max_steps: 200", "max_stpes: 200"));
     let o = rlrt(&["check", path.to_str().unwrap()]);
@@ -311,4 +339,67 @@ fn help_explains_every_command() {
         out.contains("--resume") && out.contains("--set") && out.contains("Ctrl-C"),
         "{out}"
     );
+}
+
+#[test]
+fn ctrl_c_checkpoints_and_resume_continues_without_lost_or_duplicated_rows() {
+    let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "Episodes(100000000)"));
+    let out = dir.path().join("run");
+    let cache = dir.path().join("cache");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args([
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .env("RLRT_CACHE", &cache)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until episodes are being written, then interrupt.
+    let csv = out.join("train/episodes.csv");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 50 {
+        assert!(started.elapsed().as_secs() < 60, "no episodes written");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let (stdout, stderr) = text(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "an interrupted run exits with 3\n{stdout}\n{stderr}"
+    );
+    assert!(stdout.contains("rlrt run --resume"), "{stdout}");
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
+    assert_eq!(status["completed"], false);
+    assert_eq!(status["stopped"], "interrupted");
+    let done = status["episodes"].as_u64().unwrap();
+    assert_eq!(
+        csv_without_time(&csv).len() as u64,
+        done,
+        "every finished episode has its row"
+    );
+
+    // Resume with a budget a few episodes further: rows 1..=done+5, each exactly once.
+    let run_ron = std::fs::read_to_string(out.join("run.ron"))
+        .unwrap()
+        .replace("Episodes(100000000)", &format!("Episodes({})", done + 5));
+    std::fs::write(out.join("run.ron"), run_ron).unwrap();
+    let o = rlrt(&["run", "--resume", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let episodes: Vec<u64> = csv_without_time(&csv)
+        .iter()
+        .map(|r| r[0].parse().unwrap())
+        .collect();
+    assert_eq!(episodes, (1..=done + 5).collect::<Vec<_>>());
 }

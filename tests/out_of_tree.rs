@@ -63,3 +63,85 @@ fn out_of_tree_plugin_builds_loads_and_runs_with_a_shaper() {
         "{listed}"
     );
 }
+
+#[test]
+fn new_plugin_scaffolds_build_and_load_for_every_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = root().join("target/out-of-tree");
+    for (kind, name, component) in [
+        ("env", "my_env", "Chain"),
+        ("agent", "my_agent", "Constant"),
+        ("abstraction", "my_abstraction", "ChannelMeans"),
+        ("shaper", "my_shaper", "StepPenalty"),
+    ] {
+        let crate_dir = dir.path().join(name);
+        let o = rlrt(&[
+            "new-plugin",
+            name,
+            "--kind",
+            kind,
+            "--dir",
+            crate_dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        let mut build = Command::new(env!("CARGO"));
+        build
+            .arg("build")
+            .arg("--target-dir")
+            .arg(&target)
+            .current_dir(&crate_dir);
+        if !cfg!(debug_assertions) {
+            build.arg("--release");
+        }
+        assert!(
+            build.status().unwrap().success(),
+            "the {kind} scaffold builds"
+        );
+        let lib_dir = target.join(if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        });
+        let (listed, _) = text(&rlrt(&["plugins", "--path", lib_dir.to_str().unwrap()]));
+        assert!(
+            listed.contains(&format!("{name} — {name} 0.1.0")) && listed.contains(component),
+            "{listed}"
+        );
+    }
+    // The chain env runs under the stock random agent.
+    let lib_dir = target.join(if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    });
+    let scenario = format!(
+        "Scenario(plugins: [\"my_env\", \"random\"], plugin_paths: [{:?}], env: Chain(length: 4), \
+         stages: [Train(name: \"t\", agent: Random(), budget: Episodes(3))])",
+        lib_dir.display().to_string()
+    );
+    let path = dir.path().join("chain.ron");
+    std::fs::write(&path, scenario).unwrap();
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        dir.path().join("run").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    // Bad names and existing directories are refused.
+    assert_user_error(
+        &rlrt(&["new-plugin", "Bad-Name", "--kind", "env", "--dir", "/tmp/x"]),
+        &["lower-case"],
+    );
+    assert_user_error(
+        &rlrt(&[
+            "new-plugin",
+            "ok",
+            "--kind",
+            "env",
+            "--dir",
+            dir.path().to_str().unwrap(),
+        ]),
+        &["already exists"],
+    );
+}

@@ -25,11 +25,19 @@ pub fn rlrt(args: &[&str]) -> Output {
     rlrt_in(&root(), args)
 }
 
-/// Runs `rlrt ARGS` in `dir`.
+/// Runs `rlrt ARGS` in `dir`, with an artifact cache of its own (so no run reuses another's
+/// stages unless a test asks for it with [`rlrt_with_cache`]).
 pub fn rlrt_in(dir: &Path, args: &[&str]) -> Output {
+    let cache = tempfile::tempdir().unwrap();
+    rlrt_with_cache(dir, cache.path(), args)
+}
+
+/// Runs `rlrt ARGS` in `dir` with the artifact cache in `cache`.
+pub fn rlrt_with_cache(dir: &Path, cache: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_rlrt"))
         .args(args)
         .current_dir(dir)
+        .env("RLRT_CACHE", cache)
         .env("RUST_LOG", "info")
         .env("RLRT_PLUGIN_PATH", plugin_dir())
         .output()

@@ -2,9 +2,11 @@
 
 mod bench;
 mod image_out;
+mod new_plugin;
 mod play;
 mod plugins;
 mod progress;
+mod report;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -34,6 +36,10 @@ enum Command {
     Play(play::PlayArgs),
     /// Run benchmarks: one JSON line per result, with a reference measured in the same run.
     Bench(bench::BenchArgs),
+    /// Figures (return vs episodes and wall time, 95 % bands) and summary tables from run directories.
+    Report(report::ReportArgs),
+    /// Create a new plugin crate (env, agent, abstraction or shaper) that builds and loads as is.
+    NewPlugin(new_plugin::NewPluginArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +51,8 @@ fn main() -> ExitCode {
         Command::Plugins(a) => plugins::list(a),
         Command::Play(a) => play::play(a),
         Command::Bench(a) => bench::bench(a),
+        Command::Report(a) => report::report(a),
+        Command::NewPlugin(a) => new_plugin::new_plugin(a),
     };
     match result {
         Ok(code) => code,

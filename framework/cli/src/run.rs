@@ -4,7 +4,7 @@ use crate::progress::Bars;
 use anyhow::{Context, Result};
 use clap::Args;
 use rlrt_host::runner::{self, RunOptions, StageStatus};
-use rlrt_host::{rundir, session};
+use rlrt_host::{cache, rundir, session};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -34,6 +34,10 @@ pub struct RunArgs {
     /// Repetitions run in parallel (default: the number of cores, at most the repetitions).
     #[arg(long)]
     jobs: Option<usize>,
+    /// Recompute every stage instead of reusing completed ones from the artifact cache
+    /// ($RLRT_CACHE, default runs/.cache).
+    #[arg(long)]
+    fresh: bool,
     /// Continue the unfinished run in this directory from its last checkpoints.
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "seed", "sets", "reps", "out"])]
     resume: Option<PathBuf>,
@@ -165,6 +169,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         tracing::info!("{reps} repetitions, {jobs} at a time");
     }
 
+    let cache = (!args.fresh).then(|| cache::Cache::new(cache::default_dir(), &session.plugins));
     let next = AtomicUsize::new(0);
     let results: std::sync::Mutex<Vec<(u64, Result<Vec<StageStatus>>)>> = Default::default();
     crossbeam::scope(|scope| {
@@ -183,6 +188,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 let opts = RunOptions {
                     stop,
                     events: &bars,
+                    cache: cache.as_ref(),
                 };
                 let r = runner::run_repetition(scenario, scenario.seed + k, &rep_dir, &opts);
                 results.lock().unwrap().push((k, r));

@@ -4,6 +4,7 @@
 //! in two passes ([`scenario`]), and runs their stages into a run directory ([`runner`]).
 
 pub mod builtin;
+pub mod cache;
 pub mod error;
 pub mod loader;
 pub mod overrides;

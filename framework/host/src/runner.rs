@@ -6,6 +6,7 @@
 //! `status.json` saying it completed is skipped on resume; an unfinished one continues from its
 //! checkpoint, with its tables truncated to the checkpoint's row counts.
 
+use crate::cache::Cache;
 use crate::scenario::{
     Budget, CollectPolicy, CollectStage, Eval, FitStage, Scenario, Stage, TrainStage,
 };
@@ -75,6 +76,8 @@ pub struct RunOptions<'a> {
     pub stop: &'a AtomicBool,
     /// Progress reporting.
     pub events: &'a dyn Events,
+    /// The artifact cache, unless disabled (`--fresh`).
+    pub cache: Option<&'a Cache>,
 }
 
 /// Why a stage stopped.
@@ -125,6 +128,26 @@ pub fn run_repetition(
             statuses.push(done);
             continue;
         }
+        let key = match opts.cache {
+            Some(cache) => Some(cache.key(scenario, seed, index)?),
+            None => None,
+        };
+        if let (Some(cache), Some(key)) = (opts.cache, &key) {
+            if cache.restore(key, &stage_dir)? {
+                let status = read_status(&stage_dir)?.context("cache entry without status")?;
+                let msg = format!(
+                    "reused from the cache ({})",
+                    cache.root().join(key).display()
+                );
+                tracing::info!("stage `{}`: {msg}", stage.name());
+                opts.events.stage_finished(stage.name(), &msg);
+                statuses.push(StageStatus {
+                    stopped: format!("{} — {msg}", status.stopped),
+                    ..status
+                });
+                continue;
+            }
+        }
         std::fs::create_dir_all(&stage_dir)
             .with_context(|| format!("creating {}", stage_dir.display()))?;
         let stage_seed = seed::stage_seed(seed, index);
@@ -138,6 +161,14 @@ pub fn run_repetition(
             &serde_json::to_vec_pretty(&status)?,
         )?;
         opts.events.stage_finished(stage.name(), &status.stopped);
+        if let (Some(cache), Some(key), true) = (opts.cache, &key, status.completed) {
+            if let Err(e) = cache.store(key, &stage_dir) {
+                tracing::warn!(
+                    "could not store stage `{}` in the cache: {e:#}",
+                    stage.name()
+                );
+            }
+        }
         let completed = status.completed;
         statuses.push(status);
         if !completed {
