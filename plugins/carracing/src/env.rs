@@ -364,11 +364,12 @@ impl CarRacing {
                 }
             }
         }
-        let truncated = !terminated
-            && self
-                .config
-                .max_episode_steps
-                .is_some_and(|m| self.steps >= m);
+        // Gymnasium's TimeLimit sets `truncated` at the limit whether or not the step also
+        // terminated.
+        let truncated = self
+            .config
+            .max_episode_steps
+            .is_some_and(|m| self.steps >= m);
         self.fill_info(&mut info);
         Outcome {
             reward: step_reward,
