@@ -208,7 +208,8 @@ pub fn repetition_dirs(run_dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Reads every Train stage of every repetition of a run directory, checking first that it is
-/// one (`run.ron` present). Errors name the path and what was expected there.
+/// one (`run.ron` present), repetitions in order and, within one, stages in the scenario's
+/// order. Errors name the path and what was expected there.
 pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
     if !run_dir.is_dir() {
         bail!(
@@ -222,6 +223,19 @@ pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
             run_dir.display()
         );
     }
+    // Stages in the scenario's order: where their quoted names first appear in run.ron.
+    let run_ron = std::fs::read_to_string(run_dir.join("run.ron"))
+        .with_context(|| format!("reading {}", run_dir.join("run.ron").display()))?;
+    let order = |dir: &PathBuf| {
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        (
+            run_ron.find(&format!("\"{name}\"")).unwrap_or(usize::MAX),
+            name,
+        )
+    };
     let mut runs = Vec::new();
     for rep in repetition_dirs(run_dir)? {
         let mut stages: Vec<PathBuf> = std::fs::read_dir(&rep)
@@ -229,7 +243,7 @@ pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.join("episodes.csv").is_file())
             .collect();
-        stages.sort();
+        stages.sort_by_cached_key(order);
         for dir in stages {
             let stage = dir
                 .file_name()
