@@ -101,6 +101,7 @@ fn conv2d_gradients_match_finite_differences() {
                 grads.get(&xt).as_vec()
             },
         );
+        println!("Conv2d {act:?}: max rel err {err:.2e}");
         assert!(err <= TOLERANCE, "Conv2d {act:?}: max rel err {err}");
     }
 }
@@ -137,6 +138,7 @@ fn conv_transpose2d_gradients_match_finite_differences() {
                 grads.get(&xt).as_vec()
             },
         );
+        println!("ConvTranspose2d {act:?}: max rel err {err:.2e}");
         assert!(
             err <= TOLERANCE,
             "ConvTranspose2d {act:?}: max rel err {err}"
@@ -174,6 +176,7 @@ fn linear_gradients_match_finite_differences() {
                 grads.get(&xt).as_vec()
             },
         );
+        println!("Linear {act:?}: max rel err {err:.2e}");
         assert!(err <= TOLERANCE, "Linear {act:?}: max rel err {err}");
     }
 }
@@ -215,6 +218,7 @@ fn sequential_gradients_match_finite_differences_and_layer_by_layer() {
             grads.get(&xt).as_vec()
         },
     );
+    println!("Sequential: max rel err {err:.2e}");
     assert!(err <= TOLERANCE, "Sequential: max rel err {err}");
 
     // The same network as three dfdx ops.
