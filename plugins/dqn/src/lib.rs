@@ -173,6 +173,11 @@ pub fn register(r: &mut Registrar<'_>) {
         "Dqn",
         "DQN (LPSA paper, Table 1) with frame-deduplicated replay and exact resume",
     );
+    r.benchmark(
+        "dqn",
+        "DQN learning steps/s, action latency and replay bytes on 4x96x96 pixel stacks",
+        bench::run,
+    );
 }
 
 rlrt_core::export_plugin!(register);
