@@ -1,0 +1,70 @@
+//! `scenarios/lpsa-smoke.ron` end to end through the real `rlrt` binary and plugin libraries:
+//! collect → fit the VAE → train the abstract agent on latents → train the shaped ground agent.
+
+mod common;
+
+use common::*;
+
+/// The numeric cells of column `name` of a CSV file.
+fn column(path: &std::path::Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap_or(f64::NAN))
+        .collect()
+}
+
+#[test]
+fn lpsa_smoke_scenario_runs_every_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        "scenarios/lpsa-smoke.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    for f in [
+        "frames/frames.rlds",
+        "vae/vae.safetensors",
+        "vae/reconstructions.png",
+        "vae/loss.png",
+        "abstract/checkpoint/agent",
+        "ground/checkpoint/agent",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing\n{stderr}");
+    }
+    assert_eq!(
+        column(&out.join("vae/loss.csv"), "batch"),
+        [1.0, 2.0, 3.0, 4.0, 5.0]
+    );
+    assert_eq!(
+        column(&out.join("abstract/episodes.csv"), "return").len(),
+        3
+    );
+
+    // The ground agent learned from r + F, and the shaper's own log agrees with the runner's.
+    let ground = out.join("ground/episodes.csv");
+    let (ret, shaped) = (column(&ground, "return"), column(&ground, "shaped_return"));
+    let shaping = column(&out.join("ground/shaping.csv"), "shaping");
+    assert_eq!((ret.len(), shaping.len()), (3, 3));
+    assert_eq!(column(&out.join("ground/shaping.csv"), "return"), ret);
+    for i in 0..3 {
+        assert!(shaping[i] != 0.0, "episode {i} got no shaping");
+        assert!(
+            (shaped[i] - ret[i] - shaping[i]).abs() < 1e-6,
+            "episode {i}: shaped return {} − return {} ≠ Σ F {}",
+            shaped[i],
+            ret[i],
+            shaping[i]
+        );
+    }
+    assert!(stderr.contains("LPSA shaper ready"), "{stderr}");
+}
