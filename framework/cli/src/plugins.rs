@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
-use rlrt_core::Kind;
+use rlrt_core::{Kind, Registry};
 use rlrt_host::{loader, session};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,11 +13,75 @@ pub struct PluginsArgs {
     /// Extra directories to search first.
     #[arg(long = "path", value_name = "DIR")]
     paths: Vec<PathBuf>,
+    /// Show each component's default configuration (every field with its default).
+    #[arg(long)]
+    defaults: bool,
+    /// Print one JSON document instead of text (includes the defaults).
+    #[arg(long)]
+    json: bool,
+}
+
+fn components_json(registry: &Registry) -> Vec<serde_json::Value> {
+    Kind::ALL
+        .iter()
+        .flat_map(|k| registry.components(*k))
+        .map(|c| {
+            serde_json::json!({
+                "kind": c.kind.label(), "name": c.name, "about": c.about,
+                "defaults": session::default_config(registry, c.kind, c.name),
+            })
+        })
+        .collect()
+}
+
+fn print_components(registry: &Registry, defaults: bool) {
+    for c in Kind::ALL.iter().flat_map(|k| registry.components(*k)) {
+        println!("  {:<11} {:<14} {}", c.kind.label(), c.name, c.about);
+        if defaults {
+            match session::default_config(registry, c.kind, c.name) {
+                Some(ron) => println!(
+                    "{}",
+                    ron.lines()
+                        .map(|l| format!("      {l}"))
+                        .collect::<Vec<_>>()
+                        .join("\n")
+                ),
+                None => println!("      (takes arguments, e.g. `{}(...)`)", c.name),
+            }
+        }
+    }
+    for b in &registry.benchmarks {
+        println!("  {:<11} {:<14} {}", "benchmark", b.name, b.about);
+    }
 }
 
 /// Lists every plugin on the search path.
 pub fn list(args: PluginsArgs) -> Result<ExitCode> {
     let dirs = loader::search_path(&args.paths);
+    let builtin = session::builtin_registry();
+    let found = loader::discover(&dirs);
+    let mut plugins = Vec::new();
+    for (name, file) in &found {
+        let mut registry = Registry::new();
+        let loaded = loader::load(name, file, &mut registry);
+        plugins.push((name.clone(), file.clone(), loaded, registry));
+    }
+    if args.json {
+        let doc = serde_json::json!({
+            "search_path": dirs,
+            "builtin": components_json(&builtin),
+            "plugins": plugins.iter().map(|(name, file, loaded, registry)| match loaded {
+                Ok(p) => serde_json::json!({
+                    "name": name, "package": p.package, "version": p.version, "file": file,
+                    "components": components_json(registry),
+                    "benchmarks": registry.benchmarks.iter().map(|b| b.name).collect::<Vec<_>>(),
+                }),
+                Err(e) => serde_json::json!({"name": name, "file": file, "error": e.to_string()}),
+            }).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "search path: {}",
         dirs.iter()
@@ -25,20 +89,15 @@ pub fn list(args: PluginsArgs) -> Result<ExitCode> {
             .collect::<Vec<_>>()
             .join(":")
     );
-    let builtin = session::builtin_registry();
     println!("\nrlrt (built in)");
-    for c in builtin.all_components() {
-        println!("  {:<11} {:<14} {}", c.kind.label(), c.name, c.about);
-    }
-    let found = loader::discover(&dirs);
+    print_components(&builtin, args.defaults);
     if found.is_empty() {
         println!(
             "\nno plugins found: build them with `cargo build --release`, or set RLRT_PLUGIN_PATH"
         );
     }
-    for (name, file) in found {
-        let mut registry = rlrt_core::Registry::new();
-        match loader::load(&name, &file, &mut registry) {
+    for (name, file, loaded, registry) in &plugins {
+        match loaded {
             Ok(p) => {
                 println!(
                     "\n{name} — {} {} ({})",
@@ -46,14 +105,7 @@ pub fn list(args: PluginsArgs) -> Result<ExitCode> {
                     p.version,
                     file.display()
                 );
-                for kind in Kind::ALL {
-                    for c in registry.components(kind) {
-                        println!("  {:<11} {:<14} {}", kind.label(), c.name, c.about);
-                    }
-                }
-                for b in &registry.benchmarks {
-                    println!("  {:<11} {:<14} {}", "benchmark", b.name, b.about);
-                }
+                print_components(registry, args.defaults);
             }
             Err(e) => println!("\n{name} — cannot be used: {e}"),
         }

@@ -182,7 +182,10 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 let (rep_dir, prefix) = if reps == 1 {
                     (dir.clone(), String::new())
                 } else {
-                    (dir.join(format!("rep-{k}")), format!("rep {k}: "))
+                    (
+                        dir.join(format!("rep-{k}")),
+                        format!("rep {k} (seed {}): ", scenario.seed + k),
+                    )
                 };
                 let bars = Bars::new(&prefix);
                 let opts = RunOptions {
@@ -209,7 +212,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                     println!(
                         "{}stage `{}`: {} ({} episodes, {} env steps, {:.1} s)",
                         if reps > 1 {
-                            format!("rep {k}: ")
+                            format!("rep {k} (seed {}): ", scenario.seed + k)
                         } else {
                             String::new()
                         },

@@ -1,5 +1,6 @@
 //! Components the framework itself provides (registered under the plugin name `rlrt`):
-//! the wrappers `ActionRepeat(n)`, `TimeLimit(n)`, `Grayscale()`, `Resize(h, w)`, `FrameStack(k)`.
+//! the wrappers `ActionRepeat(n)`, `TimeLimit(n)`, `Grayscale()`, `Resize(h, w)`, `FrameStack(k)`
+//! and `Encode("stage")`.
 
 use rlrt_core::wrappers::{self, ObservationTransform, TransformObservation};
 use rlrt_core::{BuildContext, Env, Registrar, Result, Validate, WrapperConfig};
@@ -17,7 +18,59 @@ pub fn register(r: &mut Registrar<'_>) {
         "Resize",
         "resize images to (height, width) by area averaging",
     )
-    .wrapper::<FrameStack>("FrameStack", "stack the last k observations into [k, ...]");
+    .wrapper::<FrameStack>("FrameStack", "stack the last k observations into [k, ...]")
+    .wrapper::<Encode>(
+        "Encode",
+        "encode observations with the abstraction fitted by a Fit stage",
+    );
+}
+
+/// `Encode("stage")`: observations become latent vectors `Z(s)` of the abstraction that the named
+/// `Fit` stage produced (the abstract agent's view of the env).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Encode(pub String);
+
+impl Validate for Encode {}
+
+impl WrapperConfig for Encode {
+    fn wrap(&self, env: Box<dyn Env>, ctx: &BuildContext<'_>) -> Result<Box<dyn Env>> {
+        let t = self.transform(ctx)?.expect("a transform");
+        Ok(Box::new(TransformObservation::new(env, t)?))
+    }
+    fn transform(&self, ctx: &BuildContext<'_>) -> Result<Option<Box<dyn ObservationTransform>>> {
+        let abstraction = ctx.artifacts.abstraction(&self.0)?;
+        Ok(Some(Box::new(EncodeTransform { abstraction })))
+    }
+}
+
+/// The transform behind [`Encode`]: one `encode` call per observation.
+pub struct EncodeTransform {
+    abstraction: Box<dyn rlrt_core::Abstraction>,
+}
+
+impl ObservationTransform for EncodeTransform {
+    fn output_space(&self, input: &rlrt_core::Space) -> Result<rlrt_core::Space> {
+        let want = self.abstraction.input_space();
+        anyhow::ensure!(
+            input.shape() == want.shape(),
+            "Encode: the abstraction takes observations of shape {:?}, the env gives {:?} \
+             (add e.g. Resize before Encode)",
+            want.shape(),
+            input.shape()
+        );
+        Ok(rlrt_core::Space::vector(&[self.abstraction.latent_dim()]))
+    }
+    fn reset(&mut self, obs: rlrt_core::Obs) -> Result<rlrt_core::Obs> {
+        self.step(obs)
+    }
+    fn step(&mut self, obs: rlrt_core::Obs) -> Result<rlrt_core::Obs> {
+        let z = self
+            .abstraction
+            .encode(std::slice::from_ref(&obs))?
+            .pop()
+            .unwrap_or_default();
+        Ok(rlrt_core::Obs::f32(&[z.len()], z))
+    }
 }
 
 /// `ActionRepeat(n)`: repeat each action `n` times.

@@ -64,6 +64,26 @@ fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
     ))
 }
 
+/// The top-level `field: value` pairs of a struct-like RON value (`Name(a: 1, b: X(2))` gives
+/// `[("a", "1"), ("b", "X(2)")]`); empty for anything else.
+pub fn top_level_fields(text: &str) -> Vec<(String, String)> {
+    let mut scanner = Scanner {
+        s: text.as_bytes(),
+        i: 0,
+    };
+    scanner.skip_attributes();
+    match scanner.value() {
+        Ok(Node {
+            kind: Kind::Struct(fields),
+            ..
+        }) => fields
+            .into_iter()
+            .map(|(k, v)| (k, v.text(text).to_string()))
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
 /// A RON value's extent in the text.
 struct Node {
     start: usize,
@@ -308,6 +328,17 @@ Scenario(
         Train(name: "train", agent: Random(), budget: Episodes(20)),
     ],
 )"#;
+
+    #[test]
+    fn lists_top_level_fields() {
+        let f = top_level_fields(
+            "#![enable(implicit_some)]\nDqn(lr: 0.001, hidden: [64, 64], eps: Linear(a: 1))",
+        );
+        let names: Vec<&str> = f.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(names, ["lr", "hidden", "eps"]);
+        assert_eq!(f[2].1, "Linear(a: 1)");
+        assert!(top_level_fields("[1, 2]").is_empty());
+    }
 
     #[test]
     fn replaces_and_inserts_fields() {

@@ -5,7 +5,11 @@ use crate::loader::{self, LoadedPlugin};
 use crate::overrides;
 use crate::scenario::{self, Scenario};
 use anyhow::Context;
-use rlrt_core::{Registrar, Registry};
+use rlrt_core::component::{with_registry, ComponentType};
+use rlrt_core::{
+    AbstractionConfig, AgentConfig, Component, EnvConfig, Kind, Registrar, Registry, ShaperConfig,
+    WrapperConfig,
+};
 use std::path::{Path, PathBuf};
 
 /// A parsed scenario and what it needed to parse.
@@ -31,6 +35,29 @@ pub fn builtin_registry() -> Registry {
         tracing::dispatcher::get_default(|d| d.clone()),
     ));
     registry
+}
+
+/// The default configuration of a component, as RON (`Name(field: default, ...)`), when the
+/// component can be written with no arguments (`Name()`); `None` when it needs arguments.
+pub fn default_config(registry: &Registry, kind: Kind, name: &str) -> Option<String> {
+    fn parse<T: ?Sized + ComponentType>(registry: &Registry, text: &str) -> Option<String> {
+        let c: Component<T> =
+            with_registry(registry, || scenario::ron_options().from_str(text)).ok()?;
+        scenario::to_ron(&c).ok().map(|t| {
+            t.lines()
+                .filter(|l| !l.starts_with("#!"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        })
+    }
+    let text = format!("{name}()");
+    match kind {
+        Kind::Env => parse::<dyn EnvConfig>(registry, &text),
+        Kind::Wrapper => parse::<dyn WrapperConfig>(registry, &text),
+        Kind::Agent => parse::<dyn AgentConfig>(registry, &text),
+        Kind::Shaper => parse::<dyn ShaperConfig>(registry, &text),
+        Kind::Abstraction => parse::<dyn AbstractionConfig>(registry, &text),
+    }
 }
 
 /// Loads the named plugins into `registry`, searching `extra_dirs` first.
@@ -62,7 +89,26 @@ pub fn load_plugins(
             return Err(e.into());
         }
     }
+    warn_about_duplicates(registry);
     Ok(loaded)
+}
+
+/// Logs a warning for every name registered twice for one kind (scenarios get the first).
+fn warn_about_duplicates(registry: &Registry) {
+    for kind in Kind::ALL {
+        let all = registry.components(kind);
+        for (i, c) in all.iter().enumerate() {
+            if let Some(first) = all[..i].iter().find(|d| d.name == c.name) {
+                tracing::warn!(
+                    "{kind} `{}` is registered by both `{}` and `{}`; scenarios get the one from `{}`",
+                    c.name,
+                    first.plugin,
+                    c.plugin,
+                    first.plugin
+                );
+            }
+        }
+    }
 }
 
 /// Reads `path`, applies `sets` (`path=value` overrides), loads the plugins and parses it.
