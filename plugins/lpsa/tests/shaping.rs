@@ -29,9 +29,12 @@ impl Abstraction for IndexAbstraction {
     }
 }
 
+/// `V` of a latent stack.
+type ValueFn = Box<dyn Fn(&[f32]) -> f64 + Send>;
+
 /// An "abstract agent" whose `V` is a given function of the latent stack; counts its calls.
 struct TableAgent {
-    v: Box<dyn Fn(&[f32]) -> f64 + Send>,
+    v: ValueFn,
     calls: Arc<AtomicUsize>,
 }
 
@@ -355,10 +358,10 @@ fn potential_based_shaping_keeps_the_optimal_policy_of_a_tabular_mdp() {
     let (mut shaper, _) = chain_shaper(v.clone(), omega, Corridor::GAMMA, None);
     // F(s, s') from the real shaper: a fresh episode at s, one step to s'.
     let mut f = vec![vec![0.0; Corridor::N]; Corridor::N];
-    for s in 1..Corridor::N - 1 {
+    for (s, row) in f.iter_mut().enumerate().take(Corridor::N - 1).skip(1) {
         for s2 in [s - 1, s + 1] {
             shaper.begin_episode(&state(s as u8)).unwrap();
-            f[s][s2] = step(
+            row[s2] = step(
                 &mut shaper,
                 s as u8,
                 s2 as u8,
