@@ -93,6 +93,9 @@ pub struct Wheel {
     pub brake: f64,
     /// Steering target (front wheels only).
     pub steer: f64,
+    /// The wheel's slip force exceeded twice its friction limit in the last step (Gymnasium
+    /// then draws skid marks).
+    pub skidding: bool,
     rate: f64,
 }
 
@@ -334,6 +337,7 @@ impl Car {
             let mut p = -vs * SLIP_GAIN;
             let total = (f * f + p * p).sqrt();
             let limit = friction_limit[i];
+            w.skidding = total.abs() > 2.0 * limit;
             if total.abs() > limit {
                 f = f / total * limit;
                 p = p / total * limit;

@@ -11,6 +11,7 @@ use crate::contact::{ConvexPoly, TileIndex};
 use crate::raster::{Raster, Rgb};
 use crate::render::{car_polygons, draw, Indicators, Scene, Scratch, WorldPoly};
 use crate::rng::NumpyRng;
+use crate::skid::SkidMarks;
 use crate::track::{PolyKind, Track, Vec2, PLAYFIELD};
 use rlrt_core::{Action, Env, Info, Obs, Space, Step};
 
@@ -67,6 +68,8 @@ pub struct CarRacing {
     scratch: Scratch,
     car_polys: Vec<WorldPoly>,
     scratch_tiles: Vec<u32>,
+    skid: SkidMarks,
+    skid_lines: Vec<(Vec<Vec2>, Rgb)>,
 }
 
 fn wheel_box(center: Vec2, angle: f64) -> ConvexPoly {
@@ -134,6 +137,8 @@ impl CarRacing {
             scratch: Scratch::default(),
             car_polys: Vec::new(),
             scratch_tiles: Vec::new(),
+            skid: SkidMarks::default(),
+            skid_lines: Vec::new(),
         };
         env.start_episode();
         env.rng = NumpyRng::new(seed);
@@ -207,6 +212,7 @@ impl CarRacing {
         self.new_lap = false;
         self.steps = 0;
         self.steps_without_new_tile = 0;
+        self.skid.clear();
         for w in &mut self.wheel_tiles {
             w.clear();
         }
@@ -320,7 +326,13 @@ impl CarRacing {
         });
         let hull = hull_polys(self.car.pos, self.car.angle);
         let new_tile = self.update_contacts(&wheels, &hull);
+        let wheel_pos: [Vec2; 4] = std::array::from_fn(|i| self.car.wheel_pose(i).0);
         self.car.step(DT, limits);
+        for (i, pos) in wheel_pos.iter().enumerate() {
+            let grass = limits[i] < FRICTION_LIMIT;
+            self.skid
+                .update(i, *pos, self.car.wheels[i].skidding, grass);
+        }
         self.t += DT;
         self.steps += 1;
         self.steps_without_new_tile = if new_tile {
@@ -392,6 +404,11 @@ impl CarRacing {
 
     fn scene_into(&mut self, human: bool) -> Obs {
         car_polygons(&self.car, &mut self.car_polys);
+        self.skid_lines.clear();
+        if human {
+            self.skid_lines
+                .extend(self.skid.marks().map(|m| (m.points.clone(), m.colour())));
+        }
         let scene = Scene {
             hull_pos: self.car.pos,
             hull_angle: self.car.angle,
@@ -399,6 +416,7 @@ impl CarRacing {
             bg: BG_COLOUR,
             grass: GRASS_COLOUR,
             road: &self.road,
+            skid_marks: &self.skid_lines,
             car: &self.car_polys,
             indicators: Indicators {
                 speed: self.car.speed(),

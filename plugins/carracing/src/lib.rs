@@ -6,7 +6,7 @@
 //!
 //! One concept per module: [`rng`] (numpy's random stream), [`track`] (track generation),
 //! [`car`] (dynamics), [`contact`] (tile contacts), [`raster`] and [`render`] (drawing),
-//! [`font`] (score digits), [`actions`], [`config`], [`env`] (the environment) and [`bench`].
+//! [`font`] (score digits), [`skid`] (skid marks), [`actions`], [`config`], [`env`] (the environment) and [`bench`].
 
 #![warn(missing_docs)]
 
@@ -20,6 +20,7 @@ pub mod font;
 pub mod raster;
 pub mod render;
 pub mod rng;
+pub mod skid;
 pub mod track;
 
 pub use actions::ActionSet;

@@ -56,6 +56,8 @@ pub struct Scene<'a> {
     pub grass: Rgb,
     /// Road tiles and kerbs in drawing order, with their current colours.
     pub road: &'a [([Vec2; 4], Rgb)],
+    /// Skid marks (polylines drawn 2 px wide before the car; Gymnasium omits them in the state).
+    pub skid_marks: &'a [(Vec<Vec2>, Rgb)],
     /// Car polygons in drawing order.
     pub car: &'a [WorldPoly],
     /// Indicator values.
@@ -161,14 +163,21 @@ impl Camera {
         }
     }
 
-    /// Window coordinates truncated toward zero (what pygame hands to SDL).
-    fn apply(&self, p: Vec2) -> (i32, i32) {
+    /// Pre-flip window coordinates of `p`.
+    fn window(&self, p: Vec2) -> Vec2 {
         let r = [
             self.cos * p[0] - self.sin * p[1],
             self.sin * p[0] + self.cos * p[1],
         ];
-        let x = r[0] * self.zoom + self.trans[0];
-        let y = r[1] * self.zoom + self.trans[1];
+        [
+            r[0] * self.zoom + self.trans[0],
+            r[1] * self.zoom + self.trans[1],
+        ]
+    }
+
+    /// Window coordinates truncated toward zero (what pygame hands to SDL).
+    fn apply(&self, p: Vec2) -> (i32, i32) {
+        let [x, y] = self.window(p);
         (
             x.clamp(-32768.0, 32767.0) as i32,
             y.clamp(-32768.0, 32767.0) as i32,
@@ -270,11 +279,41 @@ pub fn draw(r: &mut Raster, scene: &Scene<'_>, s: &mut Scratch) {
             draw_world(r, &cam, quad, FillRule::Gfx, c, true, s);
         }
     }
+    for (line, colour) in scene.skid_marks {
+        let c = r.colour(*colour);
+        draw_polyline(r, &cam, line, c, s);
+    }
     for poly in scene.car {
         let c = r.colour(poly.colour);
         draw_world(r, &cam, &poly.pts, FillRule::Draw, c, false, s);
     }
     draw_indicators(r, &scene.indicators, scene.score);
+}
+
+/// A polyline 2 window pixels wide (`pygame.draw.lines(width=2)`), one quad per segment.
+fn draw_polyline(r: &mut Raster, cam: &Camera, pts: &[Vec2], colour: u8, s: &mut Scratch) {
+    for seg in pts.windows(2) {
+        let (a, b) = (cam.window(seg[0]), cam.window(seg[1]));
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = dx.hypot(dy);
+        if len < 1e-9 {
+            continue;
+        }
+        let (nx, ny) = (-dy / len, dx / len);
+        let quad = [
+            [a[0] + nx, a[1] + ny],
+            [b[0] + nx, b[1] + ny],
+            [b[0] - nx, b[1] - ny],
+            [a[0] - nx, a[1] - ny],
+        ];
+        s.xs.clear();
+        s.ys.clear();
+        for q in quad {
+            s.xs.push(q[0] as i32);
+            s.ys.push(q[1] as i32);
+        }
+        r.fill_polygon(&s.xs, &s.ys, FillRule::Draw, true, BAR_TOP, colour);
+    }
 }
 
 fn rect(r: &mut Raster, x0: f64, y0: f64, x1: f64, y1: f64, colour: u8) {

@@ -51,6 +51,7 @@ fn draw_scene_frame(scene: &Value, k: usize, ss: usize) -> Vec<u8> {
         bg: rgb(&scene["bg"]),
         grass: rgb(&scene["grass"]),
         road: &road,
+        skid_marks: &[],
         car: &car,
         indicators: Indicators {
             speed: f["speed"].as_f64().unwrap(),
@@ -146,7 +147,7 @@ fn env_frames_match_gymnasium() {
     println!("step-50 frame: mean |Δ| {d:.3}, ≤3: {c:.4}");
     assert!(d <= 2.0, "step-50 frame mean abs difference {d}");
 
-    // The 600×400 human frame (Gymnasium's rgb_array; it also has skid marks, we draw none),
+    // The 600×400 human frame (Gymnasium's rgb_array, skid marks included),
     // compared on every 4th pixel of every 4th row, score text (x < 70, y ≥ 350) excluded.
     let human = env.render().unwrap().unwrap();
     assert_eq!(human.shape, vec![400, 600, 3]);
