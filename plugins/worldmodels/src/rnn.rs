@@ -125,6 +125,14 @@ impl<E: Float> MdnRnn<E> {
 
     /// Mean negative log-likelihood per unmasked step and latent dimension, and its gradient.
     pub fn loss_and_grads(&self, batch: &SeqBatch<E>) -> (f64, MdnRnnGrads<E>) {
+        let count: f64 = batch.mask.iter().map(|m| m.as_f64()).sum();
+        self.scaled_loss_and_grads(batch, 1.0 / (count.max(1.0) * self.z_dim as f64))
+    }
+
+    /// `scale` times the summed negative log-likelihood over the unmasked steps and latent
+    /// dimensions, and its gradient: the parts of a batch split over threads add up to
+    /// [`MdnRnn::loss_and_grads`] of the whole when each uses the whole batch's scale.
+    pub fn scaled_loss_and_grads(&self, batch: &SeqBatch<E>, scale: f64) -> (f64, MdnRnnGrads<E>) {
         let (t, b, d) = (batch.steps, batch.batch, self.z_dim);
         let rows = t * b;
         assert_eq!(batch.target.len(), rows * d, "SeqBatch: target size");
@@ -133,8 +141,6 @@ impl<E: Float> MdnRnn<E> {
         let h = tape.outputs();
         let y = self.head.forward(h, rows);
         let out = self.head.out();
-        let count: f64 = batch.mask.iter().map(|m| m.as_f64()).sum();
-        let scale = 1.0 / (count.max(1.0) * d as f64);
         let mut dy = vec![E::ZERO; rows * out];
         let mut total = 0.0;
         for r in 0..rows {

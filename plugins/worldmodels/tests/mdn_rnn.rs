@@ -185,7 +185,7 @@ fn nll_decreases_on_a_synthetic_sequence_task() {
     let before = model.loss(&held_out);
     for _ in 0..400 {
         let batch = synthetic_batch(&mut rng, 20, 16);
-        let (loss, _) = train_step(&mut model, &mut adam, &batch, 1.0);
+        let (loss, _) = train_step(&mut model, &mut adam, std::slice::from_ref(&batch), 1.0);
         assert!(loss.is_finite());
     }
     let after = model.loss(&held_out);

@@ -1,0 +1,392 @@
+//! The World Models agent: CMA-ES over linear controllers on `[z, h]`, one episode per rollout.
+//!
+//! The runner's training episodes are fitness evaluations. Generation `g` asks CMA-ES for
+//! `population` candidates; candidate `k` plays episodes `k·rollouts … (k+1)·rollouts − 1` of the
+//! generation (its fitness is the mean return, using the env's reward, never a shaped one), and when
+//! the last candidate's last episode ends the fitness values are told (CMA-ES minimises, so it is
+//! told `−fitness`) and one row goes to `generations.csv` in the stage directory:
+//! `generation, episodes, env_steps, wall_time_s, best, mean, worst, sigma, best_ever`.
+//!
+//! Observations are latent vectors `z` (`Encode("vae")` in the view). The agent runs the MDN-RNN
+//! itself: after choosing `a_t` from `[z_t, h_t]` it advances `h_{t+1} = LSTM([z_t, a_t], h_t)`.
+//! `h` starts at zero in every episode ([`Agent::begin_episode`]).
+//!
+//! Greedy actions use the CMA-ES mean with a separate recurrent state, so they do not disturb
+//! training; that state is reset by `begin_episode` only, since the runner's greedy evaluation
+//! does not announce its episodes.
+
+use crate::cmaes::CmaEs;
+use crate::controller::{Controller, Output};
+use crate::lstm::LstmState;
+use crate::rnn::MdnRnn;
+use crate::WorldModelsConfig;
+use anyhow::{ensure, Context};
+use rlrt_core::metrics::MetricsTable;
+use rlrt_core::{ActMode, Action, Agent, Metrics, Obs, Space, Transition};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Columns of `generations.csv`.
+pub const GENERATION_COLUMNS: [&str; 9] = [
+    "generation",
+    "episodes",
+    "env_steps",
+    "wall_time_s",
+    "best",
+    "mean",
+    "worst",
+    "sigma",
+    "best_ever",
+];
+
+/// The counters and per-episode state saved with a checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Progress {
+    /// Episode index within the current generation.
+    episode_in_generation: usize,
+    /// Return sum per candidate in the current generation.
+    return_sums: Vec<f64>,
+    /// Return of the running episode so far.
+    episode_return: f64,
+    episodes: u64,
+    env_steps: u64,
+    wall_time_s: f64,
+    generation_rows: u64,
+    best_ever: Option<f64>,
+    h: Vec<f32>,
+    c: Vec<f32>,
+    greedy_h: Vec<f32>,
+    greedy_c: Vec<f32>,
+}
+
+/// The World Models agent.
+pub struct WorldModelsAgent {
+    cfg: WorldModelsConfig,
+    rnn: MdnRnn<f32>,
+    controller: Controller,
+    es: CmaEs,
+    /// The candidates of the current generation (empty between generations).
+    population: Vec<Vec<f64>>,
+    /// Parameters of the best candidate seen (by fitness).
+    best_params: Vec<f64>,
+    state: LstmState<f32>,
+    greedy_state: LstmState<f32>,
+    progress: Progress,
+    generations: MetricsTable,
+    started: Instant,
+    wall_offset: f64,
+    stage_dir: PathBuf,
+}
+
+impl WorldModelsAgent {
+    /// An agent for `observation_space` (latent vectors) and `action_space`, driving `rnn`.
+    pub fn new(
+        cfg: &WorldModelsConfig,
+        rnn: MdnRnn<f32>,
+        observation_space: &Space,
+        action_space: &Space,
+        seed: u64,
+        stage_dir: &Path,
+    ) -> anyhow::Result<WorldModelsAgent> {
+        ensure!(
+            observation_space.shape() == [rnn.z_dim],
+            "WorldModels: observations must be latent vectors of {} (put `Encode(\"{}\")` last in the view), got {observation_space:?}",
+            rnn.z_dim,
+            cfg.vae
+        );
+        let output = Output::for_space(action_space)?;
+        let action_width = match output {
+            Output::Argmax(n) => n,
+            Output::CarRacing => 3,
+        };
+        ensure!(
+            action_width == rnn.action_dim,
+            "WorldModels: the MDN-RNN of stage `{}` was trained on {}-wide actions, this env's actions are {action_width} wide",
+            cfg.rnn,
+            rnn.action_dim
+        );
+        let controller = Controller {
+            inputs: rnn.z_dim + rnn.hidden(),
+            output,
+        };
+        let n = controller.num_params();
+        let es = CmaEs::new(vec![0.0; n], cfg.sigma0, cfg.population, seed)?;
+        let hidden = rnn.hidden();
+        tracing::info!(
+            parameters = n,
+            population = cfg.population,
+            rollouts = cfg.rollouts,
+            "World Models controller created"
+        );
+        Ok(WorldModelsAgent {
+            cfg: cfg.clone(),
+            controller,
+            es,
+            population: Vec::new(),
+            best_params: vec![0.0; n],
+            state: LstmState::zeros(hidden),
+            greedy_state: LstmState::zeros(hidden),
+            progress: Progress {
+                episode_in_generation: 0,
+                return_sums: vec![0.0; cfg.population],
+                episode_return: 0.0,
+                episodes: 0,
+                env_steps: 0,
+                wall_time_s: 0.0,
+                generation_rows: 0,
+                best_ever: None,
+                h: Vec::new(),
+                c: Vec::new(),
+                greedy_h: Vec::new(),
+                greedy_c: Vec::new(),
+            },
+            generations: MetricsTable::open(
+                &stage_dir.join("generations.csv"),
+                &GENERATION_COLUMNS,
+            )?,
+            started: Instant::now(),
+            wall_offset: 0.0,
+            stage_dir: stage_dir.to_path_buf(),
+            rnn,
+        })
+    }
+
+    /// Number of controller parameters.
+    pub fn num_params(&self) -> usize {
+        self.controller.num_params()
+    }
+
+    /// The CMA-ES optimiser.
+    pub fn es(&self) -> &CmaEs {
+        &self.es
+    }
+
+    /// The best candidate's parameters so far (zeros before the first generation ends).
+    pub fn best_params(&self) -> &[f64] {
+        &self.best_params
+    }
+
+    /// The candidate playing the current episode.
+    fn candidate(&self) -> usize {
+        self.progress.episode_in_generation / self.cfg.rollouts
+    }
+
+    fn act_with(&self, theta: &[f64], z: &[f32], state: &mut LstmState<f32>) -> Action {
+        let mut x = Vec::with_capacity(z.len() + state.h.len());
+        x.extend_from_slice(z);
+        x.extend_from_slice(&state.h);
+        let action = self.controller.act(theta, &x);
+        let encoded = Controller::encode_action(&action, self.rnn.action_dim);
+        self.rnn.step(z, &encoded, state);
+        action
+    }
+
+    fn finish_generation(&mut self) -> anyhow::Result<()> {
+        let r = self.cfg.rollouts as f64;
+        let fitness: Vec<f64> = self.progress.return_sums.iter().map(|s| s / r).collect();
+        let (best_k, best) =
+            fitness
+                .iter()
+                .cloned()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |a, (k, f)| if f > a.1 { (k, f) } else { a },
+                );
+        if self.progress.best_ever.is_none_or(|b| best > b) {
+            self.progress.best_ever = Some(best);
+            self.best_params = self.population[best_k].clone();
+        }
+        let told: Vec<f64> = fitness.iter().map(|f| -f).collect();
+        let g = self.es.tell(&told)?;
+        let worst = fitness.iter().cloned().fold(f64::INFINITY, f64::min);
+        // Rows a run without a checkpoint left behind are not this run's.
+        if self.generations.rows() != self.progress.generation_rows {
+            self.generations
+                .truncate_to(self.progress.generation_rows)?;
+        }
+        self.generations.append(&[
+            g.generation.into(),
+            self.progress.episodes.into(),
+            self.progress.env_steps.into(),
+            self.wall_time().into(),
+            best.into(),
+            (-g.mean).into(),
+            worst.into(),
+            g.sigma.into(),
+            self.progress.best_ever.into(),
+        ])?;
+        self.progress.generation_rows = self.generations.rows();
+        tracing::info!(
+            generation = g.generation,
+            best,
+            mean = -g.mean,
+            sigma = g.sigma,
+            "CMA-ES generation"
+        );
+        self.population.clear();
+        self.progress.episode_in_generation = 0;
+        self.progress.return_sums.iter_mut().for_each(|s| *s = 0.0);
+        Ok(())
+    }
+
+    fn wall_time(&self) -> f64 {
+        self.wall_offset + self.started.elapsed().as_secs_f64()
+    }
+}
+
+fn latent(obs: &Obs) -> anyhow::Result<&[f32]> {
+    obs.as_f32()
+        .context("WorldModels: observations must be f32 latent vectors (Encode(\"vae\"))")
+}
+
+fn write_f64s(path: &Path, rows: &[Vec<f64>]) -> anyhow::Result<()> {
+    let mut bytes = Vec::new();
+    for v in rows.iter().flatten() {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+fn read_f64s(path: &Path, rows: usize, len: usize) -> anyhow::Result<Vec<Vec<f64>>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    ensure!(
+        bytes.len() == rows * len * 8,
+        "{}: {} bytes, expected {}",
+        path.display(),
+        bytes.len(),
+        rows * len * 8
+    );
+    let vals: Vec<f64> = bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    Ok(vals
+        .chunks(len.max(1))
+        .take(rows)
+        .map(<[f64]>::to_vec)
+        .collect())
+}
+
+impl Agent for WorldModelsAgent {
+    fn begin_episode(&mut self, _obs: &Obs) -> rlrt_core::Result<()> {
+        if self.population.is_empty() {
+            self.population = self.es.ask();
+        }
+        self.state = LstmState::zeros(self.rnn.hidden());
+        self.greedy_state = LstmState::zeros(self.rnn.hidden());
+        self.progress.episode_return = 0.0;
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &Obs, mode: ActMode) -> rlrt_core::Result<Action> {
+        let z = latent(obs)?;
+        match mode {
+            ActMode::Explore => {
+                ensure!(
+                    !self.population.is_empty(),
+                    "WorldModels: act before begin_episode"
+                );
+                let mut state = std::mem::replace(&mut self.state, LstmState::zeros(0));
+                let theta = &self.population[self.candidate()];
+                let a = self.act_with(theta, z, &mut state);
+                self.state = state;
+                Ok(a)
+            }
+            ActMode::Greedy => {
+                let mut state = std::mem::replace(&mut self.greedy_state, LstmState::zeros(0));
+                let a = self.act_with(self.es.mean(), z, &mut state);
+                self.greedy_state = state;
+                Ok(a)
+            }
+        }
+    }
+
+    fn observe(&mut self, t: &Transition<'_>) -> rlrt_core::Result<()> {
+        self.progress.episode_return += t.reward;
+        self.progress.env_steps += 1;
+        if t.terminated || t.truncated {
+            let k = self.candidate();
+            self.progress.return_sums[k] += self.progress.episode_return;
+            self.progress.episode_return = 0.0;
+            self.progress.episodes += 1;
+            self.progress.episode_in_generation += 1;
+            if self.progress.episode_in_generation == self.cfg.population * self.cfg.rollouts {
+                self.finish_generation()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn learn(&mut self) -> rlrt_core::Result<Option<Metrics>> {
+        Ok(None)
+    }
+
+    fn state_metrics(&self) -> Metrics {
+        let mut m = Metrics::new();
+        m.insert("generation".into(), self.es.generation() as f64);
+        m.insert("sigma".into(), self.es.sigma());
+        m.insert("candidate".into(), self.candidate() as f64);
+        m
+    }
+
+    fn save(&self, dir: &Path) -> rlrt_core::Result<()> {
+        self.es.save(dir)?;
+        let mut p = self.progress.clone();
+        p.wall_time_s = self.wall_time();
+        p.h = self.state.h.clone();
+        p.c = self.state.c.clone();
+        p.greedy_h = self.greedy_state.h.clone();
+        p.greedy_c = self.greedy_state.c.clone();
+        std::fs::write(dir.join("progress.json"), serde_json::to_vec_pretty(&p)?)?;
+        write_f64s(&dir.join("population.bin"), &self.population)?;
+        write_f64s(
+            &dir.join("best.bin"),
+            std::slice::from_ref(&self.best_params),
+        )?;
+        Ok(())
+    }
+
+    fn load(&mut self, dir: &Path) -> rlrt_core::Result<()> {
+        let es = CmaEs::load(dir)?;
+        ensure!(
+            es.dim() == self.controller.num_params() && es.population() == self.cfg.population,
+            "{}: the checkpoint's CMA-ES has {} parameters and population {}, this config {} and {}",
+            dir.display(),
+            es.dim(),
+            es.population(),
+            self.controller.num_params(),
+            self.cfg.population
+        );
+        let path = dir.join("progress.json");
+        let p: Progress = serde_json::from_slice(&std::fs::read(&path)?)
+            .with_context(|| format!("{} is damaged", path.display()))?;
+        let pop_path = dir.join("population.bin");
+        let n = es.dim();
+        let rows = std::fs::metadata(&pop_path)?.len() as usize / (8 * n);
+        self.population = read_f64s(&pop_path, rows, n)?;
+        self.best_params = read_f64s(&dir.join("best.bin"), 1, n)?.remove(0);
+        let hidden = self.rnn.hidden();
+        let restore = |h: &[f32], c: &[f32]| {
+            if h.len() == hidden && c.len() == hidden {
+                LstmState {
+                    h: h.to_vec(),
+                    c: c.to_vec(),
+                }
+            } else {
+                LstmState::zeros(hidden)
+            }
+        };
+        self.state = restore(&p.h, &p.c);
+        self.greedy_state = restore(&p.greedy_h, &p.greedy_c);
+        self.generations =
+            MetricsTable::open(&self.stage_dir.join("generations.csv"), &GENERATION_COLUMNS)?;
+        self.generations.truncate_to(p.generation_rows)?;
+        self.wall_offset = p.wall_time_s;
+        self.started = Instant::now();
+        self.es = es;
+        self.progress = p;
+        Ok(())
+    }
+}
