@@ -16,13 +16,14 @@ fn main() -> anyhow::Result<()> {
         .map(|i| (i % 97) as f32 / 97.0)
         .collect();
     let mut sink = 0;
-    let t = std::time::Instant::now();
-    for _ in 0..calls {
-        sink += snap.greedy(&obs);
-    }
-    println!(
-        "{:.3} ms per call ({sink})",
-        t.elapsed().as_secs_f64() * 1e3 / calls as f64
-    );
+    let mut times: Vec<f64> = (0..calls.max(1))
+        .map(|_| {
+            let t = std::time::Instant::now();
+            sink += snap.greedy(&obs);
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!("median {:.3} ms per call ({sink})", times[times.len() / 2]);
     Ok(())
 }

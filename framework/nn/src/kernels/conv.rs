@@ -81,7 +81,11 @@ pub fn conv2d_forward<E: Float>(
     assert_eq!(x.len(), n * g.input_len());
     assert_eq!(w.len(), o * kp);
     assert_eq!(y.len(), n * o * pos);
-    let ranges = threads::ranges(n, threads::num_threads());
+    let threads = threads::num_threads();
+    if n == 1 && threads > 1 && o >= 16 {
+        return conv2d_forward_single(g, x, w, b, act, y, threads);
+    }
+    let ranges = threads::ranges(n, threads);
     let parts = threads::split_mut(y, &ranges, o * pos);
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
         let nb = chunk_images(pos).min(range.len());
@@ -131,6 +135,40 @@ pub fn conv2d_forward<E: Float>(
             act.apply(out);
             i += count;
         }
+    });
+}
+
+/// One image (acting): the patch matrix is built once, output channels are split over threads.
+fn conv2d_forward_single<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    w: &[E],
+    b: &[E],
+    act: Activation,
+    y: &mut [E],
+    threads: usize,
+) {
+    let (kp, pos, o) = (g.patch_len(), g.positions(), b.len());
+    let mut cols = vec![E::ZERO; kp * pos];
+    im2col(g, x, &mut cols, pos, 0, &mut Vec::new());
+    let ranges = threads::ranges(o, threads);
+    let parts = threads::split_mut(y, &ranges, pos);
+    threads::map(ranges.into_iter().zip(parts).collect(), |(range, out)| {
+        let wp = &w[range.start * kp..range.end * kp];
+        matmul(
+            (range.len(), pos, kp),
+            out,
+            Layout::row_major(pos),
+            false,
+            wp,
+            Layout::row_major(kp),
+            &cols,
+            Layout::row_major(pos),
+        );
+        for (plane, bias) in out.chunks_mut(pos).zip(&b[range]) {
+            plane.iter_mut().for_each(|v| *v += *bias);
+        }
+        act.apply(out);
     });
 }
 
