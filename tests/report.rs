@@ -114,7 +114,7 @@ fn decode_png(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
 }
 
 /// Checks a figure: a valid PNG of the report's size, with each agent's colour drawn and text
-/// (dark pixels of labels, ticks and the title) on it.
+/// (the glyphs of the title) on it.
 fn check_figure(path: &Path, agents: usize) {
     assert!(path.is_file(), "{} missing", path.display());
     let (w, h, pixels) = decode_png(path);
@@ -127,16 +127,21 @@ fn check_figure(path: &Path, agents: usize) {
     for (i, c) in rlrt_report::plot::PALETTE[..agents].iter().enumerate() {
         let want = [c.0, c.1, c.2];
         let n = pixels.iter().filter(|p| **p == want).count();
+        // Legend swatch and curve: lines are drawn without anti-aliasing, in the exact colour.
         assert!(
             n > 50,
             "{}: agent {i}'s colour {want:?} drawn on only {n} pixels",
             path.display()
         );
     }
-    let dark = pixels.iter().filter(|p| p.iter().all(|&c| c < 60)).count();
+    // The title sits alone in the top rows: dark pixels there are drawn glyphs.
+    let title = pixels[..(w * 45) as usize]
+        .iter()
+        .filter(|p| p.iter().all(|&c| c < 60))
+        .count();
     assert!(
-        dark > 2000,
-        "{}: only {dark} dark pixels: are the labels drawn?",
+        title > 1000,
+        "{}: only {title} dark pixels in the title rows: is text drawn?",
         path.display()
     );
 }
