@@ -408,19 +408,35 @@ fn ctrl_c_checkpoints_and_resume_continues_without_lost_or_duplicated_rows() {
 fn step_and_wall_time_budgets_stop_the_stage_and_say_why() {
     let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "Steps(1000)"));
     let out = dir.path().join("steps");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     let rows = csv_without_time(&out.join("train/episodes.csv"));
-    assert_eq!(rows.last().unwrap()[1], "1000", "the last episode is cut at exactly 1000 env steps");
-    let status: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
+    assert_eq!(
+        rows.last().unwrap()[1],
+        "1000",
+        "the last episode is cut at exactly 1000 env steps"
+    );
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
     assert_eq!(status["env_steps"], 1000);
     assert_eq!(status["stopped"], "budget reached: 1000 env steps");
 
     let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "WallTime(0.5)"));
     let out = dir.path().join("time");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
-    let status: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
     let wall = status["wall_time_s"].as_f64().unwrap();
     assert!((0.5..5.0).contains(&wall), "stopped after {wall} s");
     assert_eq!(status["stopped"], "budget reached: 0.5 s of wall time");

@@ -25,13 +25,23 @@ fn dqn_killed_and_resumed_matches_an_uninterrupted_run() {
     let scenario = root().join("scenarios/cartpole-dqn.ron");
     let dir = tempfile::tempdir().unwrap();
     let full = dir.path().join("full");
-    let mut args = vec!["run", scenario.to_str().unwrap(), "--out", full.to_str().unwrap()];
+    let mut args = vec![
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        full.to_str().unwrap(),
+    ];
     args.extend_from_slice(&sets);
     let o = rlrt(&args);
     assert!(o.status.success(), "{:?}", text(&o));
 
     let part = dir.path().join("part");
-    let mut args = vec!["run".to_string(), scenario.display().to_string(), "--out".into(), part.display().to_string()];
+    let mut args = vec![
+        "run".to_string(),
+        scenario.display().to_string(),
+        "--out".into(),
+        part.display().to_string(),
+    ];
     args.extend(sets.iter().map(|s| s.to_string()));
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rlrt"))
         .args(&args)
@@ -50,18 +60,31 @@ fn dqn_killed_and_resumed_matches_an_uninterrupted_run() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
-    assert!(!part.join("train/status.json").exists(), "killed before finishing");
+    assert!(
+        !part.join("train/status.json").exists(),
+        "killed before finishing"
+    );
 
     let o = rlrt(&["run", "--resume", part.to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
     for table in ["episodes.csv", "eval.csv", "learn.csv"] {
-        let (a, b) = (part.join("train").join(table), full.join("train").join(table));
+        let (a, b) = (
+            part.join("train").join(table),
+            full.join("train").join(table),
+        );
         if table == "learn.csv" && !b.exists() {
             continue;
         }
-        assert_eq!(csv_without_time(&a), csv_without_time(&b), "{table} differs after resume");
+        assert_eq!(
+            csv_without_time(&a),
+            csv_without_time(&b),
+            "{table} differs after resume"
+        );
     }
     let rows = csv_without_time(&csv);
     assert_eq!(rows.len(), 40);
-    assert!(rows.iter().any(|r| !r[5].is_empty()), "the loss column is filled once learning starts");
+    assert!(
+        rows.iter().any(|r| !r[5].is_empty()),
+        "the loss column is filled once learning starts"
+    );
 }
