@@ -12,10 +12,8 @@
 //!   encodes a frame to **μ**, the mean of `q(z | x)`, not a sample: the potential of a state
 //!   must not be noisy, and μ is what World Models' controller sees too.
 //! - [`image`]: frame layout conversions and the PNG pictures.
-//! - [`encode::Encode`]: `Encode("vae")` in a view (a stop-gap until the host has a built-in one).
 
 pub mod abstraction;
-pub mod encode;
 pub mod fit;
 pub mod image;
 
@@ -127,10 +125,6 @@ pub fn register(r: &mut Registrar<'_>) {
     r.abstraction::<VaeConfig>(
         "Vae",
         "World Models convolutional VAE on 64x64x3 frames; encodes to the mean latent (μ)",
-    );
-    r.wrapper::<encode::Encode>(
-        "Encode",
-        "replace each frame by its latent vector from an earlier Fit stage's abstraction",
     );
 }
 
