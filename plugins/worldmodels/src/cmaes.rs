@@ -80,6 +80,9 @@ struct Scalars {
     evaluations: u64,
     eigen_generation: u64,
     rng: crate::rng::RngState,
+    /// Samples asked and not yet told (their `y` follow the matrices in `cmaes.bin`).
+    #[serde(default)]
+    asked: usize,
 }
 
 /// A CMA-ES optimiser (minimises).
@@ -346,10 +349,12 @@ impl CmaEs {
             evaluations: self.evaluations,
             eigen_generation: self.eigen_generation,
             rng: self.normal.state(),
+            asked: self.asked.len(),
         };
         std::fs::write(dir.join("cmaes.json"), serde_json::to_vec_pretty(&scalars)?)?;
         let mut bytes = Vec::new();
-        for part in [&self.mean, &self.c, &self.b, &self.d, &self.pc, &self.ps] {
+        let parts = [&self.mean, &self.c, &self.b, &self.d, &self.pc, &self.ps];
+        for part in parts.into_iter().chain(self.asked.iter()) {
             for v in part.iter() {
                 bytes.extend_from_slice(&v.to_le_bytes());
             }
@@ -368,7 +373,7 @@ impl CmaEs {
         let n = s.params.n;
         let bin = dir.join("cmaes.bin");
         let bytes = std::fs::read(&bin).with_context(|| format!("reading {}", bin.display()))?;
-        let want = 8 * (n + n * n + n * n + n + n + n);
+        let want = 8 * (n + n * n + n * n + n + n + n + s.asked * n);
         ensure!(
             bytes.len() == want,
             "{}: {} bytes, expected {want}",
@@ -390,8 +395,8 @@ impl CmaEs {
             generation: s.generation,
             evaluations: s.evaluations,
             eigen_generation: s.eigen_generation,
+            asked: (0..s.asked).map(|_| take(n)).collect(),
             normal: Normal::from_state(&s.rng),
-            asked: Vec::new(),
             p: s.params,
         })
     }
@@ -485,11 +490,26 @@ mod tests {
         }
         a.save(&dir).unwrap();
         let mut c = CmaEs::load(&dir).unwrap();
+        // Saved between ask and tell: the restored optimiser takes the pending fitness.
+        let xa = a.ask();
+        a.save(&dir).unwrap();
+        let mut d = CmaEs::load(&dir).unwrap();
+        let fit: Vec<f64> = xa.iter().map(|x| rosenbrock(x)).collect();
+        assert_eq!(a.tell(&fit).unwrap(), d.tell(&fit).unwrap());
+        c.ask();
+        c.tell(&fit).unwrap();
         for _ in 0..20 {
             let xa = a.ask();
             assert_eq!(xa, c.ask(), "the restored optimiser diverged");
+            assert_eq!(
+                xa,
+                d.ask(),
+                "the optimiser restored mid-generation diverged"
+            );
             let fit: Vec<f64> = xa.iter().map(|x| rosenbrock(x)).collect();
-            assert_eq!(a.tell(&fit).unwrap(), c.tell(&fit).unwrap());
+            let g = a.tell(&fit).unwrap();
+            assert_eq!(g, c.tell(&fit).unwrap());
+            assert_eq!(g, d.tell(&fit).unwrap());
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
