@@ -180,6 +180,12 @@ pub fn register(r: &mut Registrar<'_>) {
         "DQN learning steps/s, action latency and replay bytes on 4x96x96 pixel stacks",
         bench::run,
     );
+    // The network layers this agent is built on (framework/nn), against PyTorch when installed.
+    r.benchmark(
+        "nn",
+        "DQN and VAE train steps and batch-1 forward of rlrt-nn vs PyTorch (2 threads)",
+        rlrt_nn::bench::run,
+    );
 }
 
 rlrt_core::export_plugin!(register);
