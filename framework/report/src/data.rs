@@ -223,7 +223,7 @@ pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
             run_dir.display()
         );
     }
-    // Stages in the scenario's order: where their quoted names first appear in run.ron.
+    // Stages in the scenario's order: where `name: "<stage>"` first appears in run.ron.
     let run_ron = std::fs::read_to_string(run_dir.join("run.ron"))
         .with_context(|| format!("reading {}", run_dir.join("run.ron").display()))?;
     let order = |dir: &PathBuf| {
@@ -232,7 +232,9 @@ pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         (
-            run_ron.find(&format!("\"{name}\"")).unwrap_or(usize::MAX),
+            run_ron
+                .find(&format!("name: \"{name}\""))
+                .unwrap_or(usize::MAX),
             name,
         )
     };

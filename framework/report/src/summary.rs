@@ -352,6 +352,76 @@ pub fn markdown(s: &Summary) -> String {
 mod tests {
     use super::*;
 
+    fn rep(rets: &[f64], step_time: f64) -> StageRun {
+        StageRun {
+            stage: "a".into(),
+            dir: "d".into(),
+            episodes: rets
+                .iter()
+                .enumerate()
+                .map(|(i, &r)| crate::data::Episode {
+                    episode: (i + 1) as f64,
+                    env_steps: 10.0 * (i + 1) as f64,
+                    wall_time_s: step_time * 10.0 * (i + 1) as f64,
+                    ret: r,
+                    env_time_s: Some(step_time * 5.0),
+                    shaper_time_s: None,
+                    agent_time_s: Some(step_time * 2.0),
+                })
+                .collect(),
+            evals: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn summary_by_hand() {
+        // 11 episodes each: the final window is the last 2.
+        let a = rep(
+            &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0],
+            0.01,
+        );
+        let b = rep(&[10.0; 11], 0.03);
+        let s = summarise("a", &[a, b], 1000, 7);
+        assert_eq!(s.repetitions, 2);
+        assert_eq!(s.episodes_per_repetition, vec![11, 11]);
+        assert_eq!(s.final_return.per_repetition, vec![9.5, 10.0]);
+        assert_eq!(s.auc.per_repetition, vec![5.0, 10.0]);
+        assert_eq!(s.auc.mean, 7.5);
+        assert!(s.final_eval_return.is_none(), "no evaluations");
+        // 220 steps in 1.1 + 3.3 s; env time 11 * 5 * (0.01 + 0.03) = 2.2 s, agent 0.88 s.
+        let t = &s.throughput;
+        assert!((t.steps_per_s - 220.0 / 4.4).abs() < 1e-9, "{t:?}");
+        let names: Vec<&str> = t.components.iter().map(|c| c.component.as_str()).collect();
+        assert_eq!(names, ["env", "agent", "other"], "no shaper times recorded");
+        assert!((t.components[0].time_s - 2.2).abs() < 1e-9);
+        assert!((t.components[0].share - 0.5).abs() < 1e-9);
+        assert!((t.components[0].steps_per_s.unwrap() - 100.0).abs() < 1e-9);
+        assert!((t.components[1].time_s - 0.88).abs() < 1e-9);
+        assert!((t.components[2].share - (1.0 - 0.5 - 0.2)).abs() < 1e-9);
+        let md = markdown(&Summary {
+            inputs: vec!["runs/x".into()],
+            smooth: 10,
+            bootstrap_resamples: 1000,
+            seed: 7,
+            confidence: 0.95,
+            band_method: "t".into(),
+            interval_method: "bootstrap".into(),
+            figures: vec!["f.png".into()],
+            warnings: vec![],
+            agents: vec![s.clone()],
+        });
+        let row = format!(
+            "| a | 2 | 11 | 9.75 [{:.2}, {:.2}] | — | 7.50 [{:.2}, {:.2}] |",
+            s.final_return.lo, s.final_return.hi, s.auc.lo, s.auc.hi
+        );
+        assert!(md.contains(&row), "{row}\n{md}");
+        assert!(md.contains("| a | 220 | 4.40 | 50.0 | 50.0 % (100 steps/s) | — | 20.0 % (250 steps/s) | 30.0 % (167 steps/s) |"), "{md}");
+        assert!(
+            md.contains("![f.png](f.png)") && md.contains("- `runs/x`"),
+            "{md}"
+        );
+    }
+
     #[test]
     fn final_window_is_ten_percent_at_least_one() {
         assert_eq!(final_window(1), 1);
