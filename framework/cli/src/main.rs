@@ -6,6 +6,7 @@ mod new_plugin;
 mod play;
 mod plugins;
 mod progress;
+mod render;
 mod report;
 mod run;
 
@@ -38,6 +39,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Figures (return vs episodes and wall time, 95 % bands) and summary tables from run directories.
     Report(report::ReportArgs),
+    /// Record episodes of a policy (random, or a trained stage of a run) as an animated GIF.
+    Render(render::RenderArgs),
     /// Create a new plugin crate (env, agent, abstraction or shaper) that builds and loads as is.
     NewPlugin(new_plugin::NewPluginArgs),
 }
@@ -52,6 +55,7 @@ fn main() -> ExitCode {
         Command::Play(a) => play::play(a),
         Command::Bench(a) => bench::bench(a),
         Command::Report(a) => report::report(a),
+        Command::Render(a) => render::render(a),
         Command::NewPlugin(a) => new_plugin::new_plugin(a),
     };
     match result {

@@ -190,13 +190,18 @@ fn read_status(stage_dir: &Path) -> Result<Option<StageStatus>> {
 }
 
 /// Earlier stages' outputs of one repetition.
-struct RunArtifacts<'a> {
+pub struct RunArtifacts<'a> {
     scenario: &'a Scenario,
     dir: PathBuf,
     seed: u64,
 }
 
-impl RunArtifacts<'_> {
+impl<'a> RunArtifacts<'a> {
+    /// The stages of the repetition of `scenario` seeded `seed` that ran into `dir`.
+    pub fn new(scenario: &'a Scenario, dir: &Path, seed: u64) -> Self {
+        RunArtifacts { scenario, dir: dir.to_path_buf(), seed }
+    }
+
     fn stage(&self, name: &str) -> Result<(usize, &Stage)> {
         self.scenario
             .stages
