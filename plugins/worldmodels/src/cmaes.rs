@@ -304,10 +304,9 @@ impl CmaEs {
     fn inv_sqrt_c_times(&self, v: &[f64]) -> Vec<f64> {
         let n = self.p.n;
         let mut bt_v = vec![0.0; n];
-        for i in 0..n {
-            let row = &self.b[i * n..(i + 1) * n];
-            for (j, b) in row.iter().enumerate() {
-                bt_v[j] += b * v[i];
+        for (row, vi) in self.b.chunks_exact(n).zip(v) {
+            for (acc, b) in bt_v.iter_mut().zip(row) {
+                *acc += b * vi;
             }
         }
         for (x, d) in bt_v.iter_mut().zip(&self.d) {

@@ -135,14 +135,14 @@ pub fn mixture_nll<E: Float>(
     let mut a = vec![0.0f64; k];
     let mut u = vec![0.0f64; k];
     let mut grad = grad;
-    for d in 0..dims {
+    for (d, xd) in x.iter().enumerate() {
         let base = d * k;
         for j in 0..k {
             a[j] = y[base + j].as_f64();
         }
         let amax = a.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let lse_a = amax + a.iter().map(|v| (v - amax).exp()).sum::<f64>().ln();
-        let xd = x[d].as_f64();
+        let xd = xd.as_f64();
         for j in 0..k {
             let mu = y[dk + base + j].as_f64();
             let log_sigma = y[2 * dk + base + j].as_f64();

@@ -148,10 +148,8 @@ fn cma_es_learns_to_balance_the_pole() {
     let dir = root("learn");
     let mut env = CartPole::new(CartPoleConfig::default(), 0);
     let mut agent = build(&small(16, 1), &dir, 3);
-    let mut seed = 0;
-    for _ in 0..16 * 12 {
+    for seed in 0..16 * 12 {
         episode(agent.as_mut(), &mut env, seed);
-        seed += 1;
     }
     let table = std::fs::read_to_string(dir.join("controller").join("generations.csv")).unwrap();
     let rows: Vec<Vec<f64>> = table

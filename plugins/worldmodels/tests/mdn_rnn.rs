@@ -58,7 +58,7 @@ fn mdn_rnn_gradient_matches_finite_differences() {
     let eps = 1e-5;
     let (mut checked, mut worst) = (0, 0.0f64);
     for (part, name) in names.iter().enumerate() {
-        for i in 0..analytic[part].len() {
+        for (i, &got) in analytic[part].iter().enumerate() {
             let orig = model.params_mut()[part][i];
             model.params_mut()[part][i] = orig + eps;
             let up = model.loss(&batch);
@@ -66,7 +66,6 @@ fn mdn_rnn_gradient_matches_finite_differences() {
             let down = model.loss(&batch);
             model.params_mut()[part][i] = orig;
             let numeric = (up - down) / (2.0 * eps);
-            let got = analytic[part][i];
             let err = (numeric - got).abs() / (numeric.abs() + got.abs()).max(1e-4);
             worst = worst.max(err);
             assert!(
