@@ -49,6 +49,9 @@ pub struct CarRacingConfig {
     pub supersample: usize,
     /// Samples per output pixel along each axis for the 600×400 `render()` frame. Default 2.
     pub render_supersample: usize,
+    /// Also draw Gymnasium's anti-aliased polygon outlines (`gfxdraw.aapolygon`): closer
+    /// frames, slower steps (see the book). Default `false`.
+    pub outlines: bool,
 }
 
 impl Default for CarRacingConfig {
@@ -64,6 +67,7 @@ impl Default for CarRacingConfig {
             no_progress_replaces: true,
             supersample: 4,
             render_supersample: 2,
+            outlines: false,
         }
     }
 }

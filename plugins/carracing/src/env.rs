@@ -425,6 +425,7 @@ impl CarRacing {
                 ang_vel: self.car.ang_vel,
             },
             score: self.reward,
+            outlines: self.config.outlines,
         };
         let raster = if human {
             let ss = self.config.render_supersample;

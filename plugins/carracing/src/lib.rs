@@ -6,7 +6,7 @@
 //!
 //! One concept per module: [`rng`] (numpy's random stream), [`track`] (track generation),
 //! [`car`] (dynamics), [`contact`] (tile contacts), [`raster`] and [`render`] (drawing),
-//! [`font`] (score digits), [`skid`] (skid marks), [`actions`], [`config`], [`env`] (the environment) and [`bench`].
+//! [`font`] (score digits), [`skid`] (skid marks), [`actions`], [`config`], [`env`](mod@env) (the environment) and [`bench`](mod@bench).
 
 #![warn(missing_docs)]
 

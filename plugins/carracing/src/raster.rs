@@ -17,6 +17,10 @@ pub const WINDOW_W: i32 = 1000;
 /// Height of Gymnasium's drawing surface.
 pub const WINDOW_H: i32 = 800;
 
+/// Blended outline colours stop being added beyond this palette size (the rest is kept for
+/// the car and the indicators).
+const MAX_BLENDED_PALETTE: usize = 200;
+
 /// Which scanline rules a polygon is filled with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FillRule {
@@ -41,7 +45,15 @@ pub struct Raster {
     row_of_y: Vec<usize>,
     /// Final window row of each sample row.
     win_row: Vec<i32>,
+    /// Palette index of `old` blended towards `new` with `alpha`: an open-addressing table of
+    /// `(generation, key, index)` with key `old | new << 8 | alpha << 16`, emptied by bumping
+    /// the generation.
+    blends: Vec<(u32, u32, u8)>,
+    generation: u32,
 }
+
+/// Slots of the blend table (a power of two, well above the palette's 256 colours).
+const BLEND_SLOTS: usize = 4096;
 
 impl Raster {
     /// A canvas producing `out_w × out_h` pixels from `ss × ss` samples per pixel.
@@ -71,6 +83,8 @@ impl Raster {
             col_of_x,
             row_of_y,
             win_row,
+            blends: vec![(0, 0, 0); BLEND_SLOTS],
+            generation: 1,
         }
     }
 
@@ -87,6 +101,7 @@ impl Raster {
     /// Clears to `colour` and forgets the palette.
     pub fn clear(&mut self, colour: Rgb) {
         self.palette.clear();
+        self.generation = self.generation.wrapping_add(1).max(1);
         let c = self.colour(colour);
         self.buf.fill(c);
     }
@@ -209,6 +224,180 @@ impl Raster {
                         self.span(j, xs[i].min(xs[prev]), xs[i].max(xs[prev]), colour);
                     }
                 }
+            }
+        }
+    }
+
+    /// Draws SDL_gfx's anti-aliased outline (`aapolygonRGBA`: Wu lines, 8-bit weights) of a
+    /// polygon with integer window vertices, blending `colour` into the samples it touches.
+    /// Gymnasium draws it before each filled road and grass polygon; the fill then covers the
+    /// inner half, and the outer half leaves a faint border.
+    pub fn aa_polygon(&mut self, xs: &[i32], ys: &[i32], flipped: bool, max_row: i32, colour: u8) {
+        let n = xs.len();
+        for i in 0..n {
+            let k = (i + 1) % n;
+            self.aa_line(xs[i], ys[i], xs[k], ys[k], flipped, max_row, colour);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn aa_line(
+        &mut self,
+        x1: i32,
+        y1: i32,
+        x2: i32,
+        y2: i32,
+        flipped: bool,
+        max_row: i32,
+        colour: u8,
+    ) {
+        let (mut x0, mut y0, mut xe, mut ye) = (x1, y1, x2, y2);
+        if y0 > ye {
+            std::mem::swap(&mut x0, &mut xe);
+            std::mem::swap(&mut y0, &mut ye);
+        }
+        let (mut dx, dy) = (xe - x0, ye - y0);
+        let xdir = if dx >= 0 { 1 } else { -1 };
+        dx = dx.abs();
+        // Full-colour special cases: vertical, horizontal, diagonal.
+        if dx == 0 || dy == 0 || dx == dy {
+            let steps = dx.max(dy);
+            let (sx, sy) = (if dx == 0 { 0 } else { xdir }, if dy == 0 { 0 } else { 1 });
+            let (lo, hi) = self.visible_steps(x0, y0, sx, sy, steps, flipped, max_row);
+            for t in lo..=hi {
+                self.blend_pixel(x0 + sx * t, y0 + sy * t, flipped, max_row, colour, 255);
+            }
+            return;
+        }
+        // The first pixel in full colour (the end point is not drawn).
+        self.blend_pixel(x1, y1, flipped, max_row, colour, 255);
+        if dy > dx {
+            // y-major: one pixel pair per row; visit only rows that carry samples.
+            let erradj = (((dx as u32) << 16) / dy as u32) << 16;
+            let (lo, hi) = self.visible_steps(x0, y0, 0, 1, dy - 1, flipped, max_row);
+            for t in lo.max(1)..=hi.min(dy - 1) {
+                let y = y0 + t;
+                let fy = if flipped { WINDOW_H - 1 - y } else { y };
+                if !(0..WINDOW_H).contains(&fy)
+                    || self.row_of_y[fy as usize] == self.row_of_y[fy as usize + 1]
+                {
+                    continue;
+                }
+                let acc = (t as u64) * erradj as u64;
+                let wraps = (acc >> 32) as i32;
+                let wgt = ((acc as u32) >> 24) as i32;
+                let x = x0 + xdir * wraps;
+                self.blend_pixel(x, y, flipped, max_row, colour, (255 * (255 - wgt)) >> 8);
+                self.blend_pixel(x + xdir, y, flipped, max_row, colour, (255 * wgt) >> 8);
+            }
+        } else {
+            // x-major: one pixel pair per column; visit only columns that carry samples.
+            let erradj = (((dy as u32) << 16) / dx as u32) << 16;
+            let (lo, hi) = self.visible_steps(x0, y0, xdir, 0, dx - 1, flipped, max_row);
+            for t in lo.max(1)..=hi.min(dx - 1) {
+                let x = x0 + xdir * t;
+                if !(0..WINDOW_W).contains(&x)
+                    || self.col_of_x[x as usize] == self.col_of_x[x as usize + 1]
+                {
+                    continue;
+                }
+                let acc = (t as u64) * erradj as u64;
+                let wraps = (acc >> 32) as i32;
+                let wgt = ((acc as u32) >> 24) as i32;
+                let y = y0 + wraps;
+                self.blend_pixel(x, y, flipped, max_row, colour, (255 * (255 - wgt)) >> 8);
+                self.blend_pixel(x, y + 1, flipped, max_row, colour, (255 * wgt) >> 8);
+            }
+        }
+    }
+
+    /// The range of steps `t` in `0..=steps` for which `(x0 + sx·t, y0 + sy·t)` can be inside the
+    /// window (one pixel of slack for the paired pixel).
+    #[allow(clippy::too_many_arguments)]
+    fn visible_steps(
+        &self,
+        x0: i32,
+        y0: i32,
+        sx: i32,
+        sy: i32,
+        steps: i32,
+        flipped: bool,
+        max_row: i32,
+    ) -> (i32, i32) {
+        let (mut lo, mut hi) = (0, steps);
+        let (ylo, yhi) = if flipped {
+            (WINDOW_H - max_row - 1, WINDOW_H - 1)
+        } else {
+            (0, max_row - 1)
+        };
+        let mut clip = |p0: i32, s: i32, a: i32, b: i32| {
+            if s > 0 {
+                lo = lo.max(a - 1 - p0);
+                hi = hi.min(b + 1 - p0);
+            } else if s < 0 {
+                lo = lo.max(p0 - b - 1);
+                hi = hi.min(p0 - a + 1);
+            } else if p0 < a - 1 || p0 > b + 1 {
+                hi = -1;
+            }
+        };
+        clip(x0, sx, 0, WINDOW_W - 1);
+        clip(y0, sy, ylo, yhi);
+        (lo, hi)
+    }
+
+    /// Blends `colour` with `alpha` (SDL_gfx: `old + ((new − old)·alpha >> 8)`) into the samples
+    /// standing for window pixel `(x, y)`.
+    fn blend_pixel(&mut self, x: i32, y: i32, flipped: bool, max_row: i32, colour: u8, alpha: i32) {
+        let fy = if flipped { WINDOW_H - 1 - y } else { y };
+        // Weights in 8 levels, to keep the palette small.
+        let alpha = if alpha >= 255 {
+            255
+        } else {
+            ((alpha + 16) / 32) * 32
+        };
+        if !(0..WINDOW_W).contains(&x) || !(0..max_row.min(WINDOW_H)).contains(&fy) || alpha <= 0 {
+            return;
+        }
+        let (j0, j1) = (self.row_of_y[fy as usize], self.row_of_y[fy as usize + 1]);
+        let (i0, i1) = (self.col_of_x[x as usize], self.col_of_x[x as usize + 1]);
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let k = j * self.sw + i;
+                let old = self.buf[k];
+                if alpha >= 255 {
+                    self.buf[k] = colour;
+                    continue;
+                }
+                let key = old as u32 | (colour as u32) << 8 | (alpha as u32) << 16;
+                let mut slot = (key.wrapping_mul(0x9E37_79B1) >> 20) as usize & (BLEND_SLOTS - 1);
+                let idx = loop {
+                    let (g, kk, v) = self.blends[slot];
+                    if g == self.generation && kk == key {
+                        break Some(v);
+                    }
+                    if g != self.generation {
+                        break None;
+                    }
+                    slot = (slot + 1) & (BLEND_SLOTS - 1);
+                };
+                let idx = match idx {
+                    Some(idx) => idx,
+                    None => {
+                        let (o, c) = (self.palette[old as usize], self.palette[colour as usize]);
+                        let mix: Rgb = std::array::from_fn(|ch| {
+                            (o[ch] as i32 + (((c[ch] as i32 - o[ch] as i32) * alpha) >> 8)) as u8
+                        });
+                        if self.palette.len() >= MAX_BLENDED_PALETTE && !self.palette.contains(&mix)
+                        {
+                            continue; // palette nearly full: leave the sample as it is
+                        }
+                        let idx = self.colour(mix);
+                        self.blends[slot] = (self.generation, key, idx);
+                        idx
+                    }
+                };
+                self.buf[k] = idx;
             }
         }
     }

@@ -64,6 +64,8 @@ pub struct Scene<'a> {
     pub indicators: Indicators,
     /// Cumulative reward shown as the score.
     pub score: f64,
+    /// Draw gfxdraw's anti-aliased outlines around road and grass polygons (slower, closer).
+    pub outlines: bool,
 }
 
 /// The car's polygons in Gymnasium's drawing order: per wheel its box and its stripe, then the
@@ -202,6 +204,7 @@ impl Camera {
 pub struct Scratch {
     xs: Vec<i32>,
     ys: Vec<i32>,
+    outlines: bool,
 }
 
 fn draw_world(
@@ -234,12 +237,16 @@ fn draw_world(
             return;
         }
     }
+    if rule == FillRule::Gfx && s.outlines {
+        r.aa_polygon(&s.xs, &s.ys, true, BAR_TOP, colour);
+    }
     r.fill_polygon(&s.xs, &s.ys, rule, true, BAR_TOP, colour);
 }
 
 /// Draws `scene` into `r` (not yet downsampled).
 pub fn draw(r: &mut Raster, scene: &Scene<'_>, s: &mut Scratch) {
     r.clear([0, 0, 0]);
+    s.outlines = scene.outlines;
     let cam = Camera::new(scene.hull_pos, scene.hull_angle, scene.t);
     let bg = r.colour(scene.bg);
     let pf = PLAYFIELD;

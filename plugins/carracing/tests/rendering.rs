@@ -22,7 +22,7 @@ fn rgb(v: &Value) -> [u8; 3] {
 }
 
 /// Draws exported frame `k` of the seed-0 scene.
-fn draw_scene_frame(scene: &Value, k: usize, ss: usize) -> Vec<u8> {
+fn draw_scene_frame(scene: &Value, k: usize, ss: usize, outlines: bool) -> Vec<u8> {
     let f = &scene["frames"][k];
     let road: Vec<([[f64; 2]; 4], [u8; 3])> = scene["road_poly"]
         .as_array()
@@ -60,6 +60,7 @@ fn draw_scene_frame(scene: &Value, k: usize, ss: usize) -> Vec<u8> {
             ang_vel: f["angvel"].as_f64().unwrap(),
         },
         score: f["reward"].as_f64().unwrap(),
+        outlines,
     };
     let mut r = Raster::new(96, 96, ss);
     draw(&mut r, &s, &mut Scratch::default());
@@ -74,7 +75,7 @@ fn exported_scenes_match_gymnasium_frames() {
     let n = scene["frames"].as_array().unwrap().len();
     for k in 0..n {
         let want = common::frame(&format!("scene_seed0_frame{k}.rgb"));
-        let got = draw_scene_frame(&scene, k, 4);
+        let got = draw_scene_frame(&scene, k, 4, false);
         if let Ok(dir) = std::env::var("CARRACING_DUMP") {
             std::fs::write(format!("{dir}/scene{k}.rgb"), &got).unwrap();
         }
@@ -85,10 +86,18 @@ fn exported_scenes_match_gymnasium_frames() {
         assert!(no_text <= 2.0, "frame {k}: mean abs difference {no_text}");
         // For the record: fewer samples per pixel (the default is 4 × 4).
         for ss in [1, 2] {
-            let got = draw_scene_frame(&scene, k, ss);
+            let got = draw_scene_frame(&scene, k, ss, false);
             let (world, close) = common::frame_diff(&got, &want, 0..84, &|_, _| false);
             println!("    supersample {ss}: world rows {world:.3} (≤3: {close:.4})");
         }
+        // With anti-aliased outlines (`outlines: true`).
+        let got = draw_scene_frame(&scene, k, 4, true);
+        let (world_aa, close) = common::frame_diff(&got, &want, 0..84, &|_, _| false);
+        println!("    outlines: world rows {world_aa:.3} (≤3: {close:.4})");
+        assert!(
+            world_aa <= world + 0.01,
+            "frame {k}: outlines should not make it worse"
+        );
     }
 }
 
@@ -101,6 +110,18 @@ fn env_frames_match_gymnasium() {
     let (d, c) = common::frame_diff(obs.as_u8().unwrap(), &want, 0..96, &common::score_text);
     println!("reset frame: mean |Δ| {d:.3}, ≤3: {c:.4}");
     assert!(d <= 2.0, "reset frame mean abs difference {d}");
+    let mut with_outlines = CarRacing::new(CarRacingConfig {
+        outlines: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let (o, _) = with_outlines.reset(Some(0)).unwrap();
+    let (d_aa, c_aa) = common::frame_diff(o.as_u8().unwrap(), &want, 0..96, &common::score_text);
+    println!("reset frame with outlines: mean |Δ| {d_aa:.3}, ≤3: {c_aa:.4}");
+    assert!(
+        d_aa <= d,
+        "outlines should bring the zoomed-out frame closer"
+    );
     let mut last = obs;
     for i in 0..50 {
         let a = if i < 25 {
@@ -214,8 +235,8 @@ fn green_and_black_fractions_over_100_seeds() {
         want("reset_obs_black_fraction_mean"),
         want("step50_obs_green_fraction_mean_top84rows")
     );
-    // We draw no anti-aliased outlines (gfxdraw.aapolygon), so road edges are a fraction of a
-    // window pixel thinner: measured 0.2 % more green. Tolerance 0.5 % of the frame.
+    // Our frames measure about 0.2 % more green pixels than Gymnasium's (with or without the
+    // anti-aliased outlines). Tolerance 0.5 % of the frame.
     assert!((g0 - want("reset_obs_green_fraction_mean")).abs() < 0.005);
     assert!((b0 - want("reset_obs_black_fraction_mean")).abs() < 0.005);
     assert!((g50 - want("step50_obs_green_fraction_mean_top84rows")).abs() < 0.005);
