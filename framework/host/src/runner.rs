@@ -150,11 +150,20 @@ pub fn run_repetition(
         }
         std::fs::create_dir_all(&stage_dir)
             .with_context(|| format!("creating {}", stage_dir.display()))?;
-        let stage_seed = seed::stage_seed(seed, index);
+        let progress = StageProgress {
+            events: opts.events,
+            stage: stage.name(),
+        };
+        let ctx = BuildContext {
+            seed: seed::stage_seed(seed, index),
+            stage_dir: &stage_dir,
+            artifacts: &artifacts,
+            progress: &progress,
+        };
         let status = match stage {
-            Stage::Train(t) => train(scenario, t, stage_seed, &stage_dir, &artifacts, opts)?,
-            Stage::Collect(c) => collect(scenario, c, stage_seed, &stage_dir, &artifacts, opts)?,
-            Stage::Fit(f) => fit(f, stage_seed, &stage_dir, &artifacts, opts)?,
+            Stage::Train(t) => train(scenario, t, &ctx, opts)?,
+            Stage::Collect(c) => collect(scenario, c, &ctx, opts)?,
+            Stage::Fit(f) => fit(f, &ctx, opts)?,
         };
         crate::rundir::write_atomic(
             &stage_dir.join("status.json"),
@@ -199,7 +208,11 @@ pub struct RunArtifacts<'a> {
 impl<'a> RunArtifacts<'a> {
     /// The stages of the repetition of `scenario` seeded `seed` that ran into `dir`.
     pub fn new(scenario: &'a Scenario, dir: &Path, seed: u64) -> Self {
-        RunArtifacts { scenario, dir: dir.to_path_buf(), seed }
+        RunArtifacts {
+            scenario,
+            dir: dir.to_path_buf(),
+            seed,
+        }
     }
 
     fn stage(&self, name: &str) -> Result<(usize, &Stage)> {
@@ -373,21 +386,10 @@ impl Progress for StageProgress<'_> {
 fn train(
     scenario: &Scenario,
     t: &TrainStage,
-    stage_seed: u64,
-    dir: &Path,
-    artifacts: &dyn Artifacts,
+    ctx: &BuildContext<'_>,
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
-    let progress = StageProgress {
-        events: opts.events,
-        stage: &t.name,
-    };
-    let ctx = BuildContext {
-        seed: stage_seed,
-        stage_dir: dir,
-        artifacts,
-        progress: &progress,
-    };
+    let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
     let mut pipeline = Pipeline::build(scenario, &t.view, &ctx)?;
     let mut agent = build_agent(t, &pipeline, &ctx)?;
     let mut shaper = match &t.shaper {
@@ -395,7 +397,7 @@ fn train(
             let sctx = ShaperContext {
                 observation_space: &pipeline.env_space,
                 agent_gamma: t.agent.gamma(),
-                build: ctx,
+                build: *ctx,
             };
             Some(
                 s.build(&sctx)
@@ -687,21 +689,10 @@ fn checkpoint(dir: &Path, agent: &dyn Agent, at: &Progressed) -> Result<()> {
 fn collect(
     scenario: &Scenario,
     c: &CollectStage,
-    stage_seed: u64,
-    dir: &Path,
-    artifacts: &dyn Artifacts,
+    ctx: &BuildContext<'_>,
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
-    let progress = StageProgress {
-        events: opts.events,
-        stage: &c.name,
-    };
-    let ctx = BuildContext {
-        seed: stage_seed,
-        stage_dir: dir,
-        artifacts,
-        progress: &progress,
-    };
+    let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
     let mut p = Pipeline::build(scenario, &c.view, &ctx)?;
     let Some(n_actions) = p.env.action_space().discrete_n() else {
         bail!("stage `{}`: Collect needs a discrete action space", c.name)
@@ -761,23 +752,8 @@ fn collect(
     })
 }
 
-fn fit(
-    f: &FitStage,
-    stage_seed: u64,
-    dir: &Path,
-    artifacts: &dyn Artifacts,
-    opts: &RunOptions<'_>,
-) -> Result<StageStatus> {
-    let progress = StageProgress {
-        events: opts.events,
-        stage: &f.name,
-    };
-    let ctx = BuildContext {
-        seed: stage_seed,
-        stage_dir: dir,
-        artifacts,
-        progress: &progress,
-    };
+fn fit(f: &FitStage, ctx: &BuildContext<'_>, opts: &RunOptions<'_>) -> Result<StageStatus> {
+    let artifacts = ctx.artifacts;
     let data = artifacts.stage_dir(&f.data)?.join("frames.rlds");
     anyhow::ensure!(
         data.exists(),
@@ -791,7 +767,7 @@ fn fit(
     f.model
         .fit(&FitContext {
             dataset: &data,
-            build: ctx,
+            build: *ctx,
         })
         .with_context(|| format!("fitting `{}` in stage `{}`", f.model.name, f.name))?;
     Ok(StageStatus {
