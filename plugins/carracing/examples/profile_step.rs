@@ -1,8 +1,17 @@
 //! Steps CarRacing under a random policy with the state drawn every step, for profiling.
+//! `cargo run --release --example profile_step [outlines]`.
 use rlrt_carracing::{CarRacing, CarRacingConfig};
 use rlrt_core::{Action, Env};
 fn main() {
-    let mut env = CarRacing::with_seed(CarRacingConfig::default(), 0).unwrap();
+    let outlines = std::env::args().any(|a| a == "outlines");
+    let mut env = CarRacing::with_seed(
+        CarRacingConfig {
+            outlines,
+            ..Default::default()
+        },
+        0,
+    )
+    .unwrap();
     let mut rng = rlrt_carracing::rng::NumpyRng::new(0);
     env.reset(Some(0)).unwrap();
     let t0 = std::time::Instant::now();
