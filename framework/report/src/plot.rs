@@ -66,6 +66,18 @@ fn bounds(series: &[Series<'_>]) -> (f64, f64, f64, f64) {
     (x.0.min(0.0), x.1, y.0 - pad, y.1 + pad)
 }
 
+/// A tick-label formatter for an axis spanning `range`: as many decimals as ticks about a tenth
+/// of the range apart need (none for a range of 10 or more).
+pub fn tick_format(range: f64) -> impl Fn(&f64) -> String {
+    let step = range / 10.0;
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 6.0) as usize
+    } else {
+        0
+    };
+    move |v: &f64| format!("{v:.decimals$}")
+}
+
 /// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`.
 pub fn line_chart(
     path: &Path,
@@ -86,8 +98,11 @@ pub fn line_chart(
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| err(&e))?;
+    let (x_fmt, y_fmt) = (tick_format(x1 - x0), tick_format(y1 - y0));
     chart
         .configure_mesh()
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
         .x_desc(x_label)
         .y_desc(y_label)
         .label_style(("sans-serif", 16))
@@ -134,4 +149,17 @@ pub fn line_chart(
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_have_the_decimals_the_range_needs() {
+        assert_eq!(tick_format(1000.0)(&200.0), "200");
+        assert_eq!(tick_format(9.0)(&2.5), "2.5");
+        assert_eq!(tick_format(0.19)(&0.1), "0.10");
+        assert_eq!(tick_format(0.0)(&3.0), "3");
+    }
 }
