@@ -258,3 +258,29 @@ fn config_parses_from_ron() {
     })
     .is_err());
 }
+
+#[test]
+fn skipping_unobserved_frames_changes_nothing() {
+    // Action repeat without drawing the intermediate frames gives the same observation,
+    // rewards and state as drawing every frame.
+    let mut a = CarRacing::new(CarRacingConfig::default()).unwrap();
+    let mut b = CarRacing::new(CarRacingConfig::default()).unwrap();
+    a.reset(Some(7)).unwrap();
+    b.reset_no_obs(Some(7));
+    let mut sampler = NumpyRng::new(7);
+    for _ in 0..60 {
+        let c = box_sample(&mut sampler);
+        let (mut ra, mut rb) = (0.0, 0.0);
+        for _ in 0..3 {
+            let s = a
+                .step(&Action::Continuous(c.iter().map(|&v| v as f32).collect()))
+                .unwrap();
+            ra += s.reward;
+            rb += b.step_controls(c).reward;
+            let _ = a.render().unwrap();
+        }
+        assert_eq!(ra, rb);
+        assert_eq!(a.observation(), b.observation());
+    }
+    assert_eq!(a.car(), b.car());
+}
