@@ -1,0 +1,84 @@
+//! The book cannot drift from the code: the scenario reference lists every component of the
+//! default plugins with exactly the fields and defaults the plugins report, and every chapter in
+//! SUMMARY.md exists.
+
+mod common;
+
+use common::*;
+use rlrt_host::overrides::top_level_fields;
+use std::collections::BTreeMap;
+
+/// `[ 256, 256, ]` and `[256, 256]` are the same default.
+fn normalize(v: &str) -> String {
+    v.chars().filter(|c| !c.is_whitespace()).collect::<String>().replace(",]", "]").replace(",)", ")")
+}
+
+/// Sections `### `Name`` of the reference page and their `| `field` | `default` | … |` rows.
+fn reference_tables(page: &str) -> BTreeMap<String, Vec<(String, String)>> {
+    let mut tables = BTreeMap::new();
+    let mut current: Option<String> = None;
+    for line in page.lines() {
+        if let Some(h) = line.strip_prefix("### `") {
+            let name = h.trim_end_matches('`').trim_end_matches("(...)").to_string();
+            tables.insert(name.clone(), Vec::new());
+            current = Some(name);
+        } else if let (Some(name), Some(row)) = (&current, line.strip_prefix("| `")) {
+            let cells: Vec<&str> = row.split(" | ").collect();
+            if cells.len() >= 2 && cells[1].starts_with('`') {
+                let field = cells[0].trim_end_matches('`').to_string();
+                let default = cells[1].trim_matches('`').to_string();
+                tables.get_mut(name).unwrap().push((field, default));
+            }
+        }
+    }
+    tables
+}
+
+#[test]
+fn scenario_reference_matches_every_default_plugin_component() {
+    let page = std::fs::read_to_string(root().join("book/src/scenario-reference.md")).unwrap();
+    let tables = reference_tables(&page);
+    let o = rlrt(&["plugins", "--json"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut checked = 0;
+    for plugin in doc["plugins"].as_array().unwrap() {
+        let name = plugin["name"].as_str().unwrap();
+        if name.starts_with("test_") {
+            continue;
+        }
+        for c in plugin["components"].as_array().expect("default plugins load") {
+            let component = c["name"].as_str().unwrap();
+            let rows = tables
+                .get(component)
+                .unwrap_or_else(|| panic!("book/src/scenario-reference.md has no section ### `{component}` (plugin {name})"));
+            let Some(defaults) = c["defaults"].as_str() else { continue };
+            let fields: Vec<(String, String)> =
+                top_level_fields(defaults).into_iter().map(|(k, v)| (k, normalize(&v))).collect();
+            let documented: Vec<(String, String)> = rows.iter().map(|(k, v)| (k.clone(), normalize(v))).collect();
+            assert_eq!(
+                documented, fields,
+                "the reference table of `{component}` differs from its defaults:\n{defaults}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 6, "only {checked} components checked");
+    for wrapper in doc["builtin"].as_array().unwrap() {
+        let w = wrapper["name"].as_str().unwrap();
+        assert!(page.contains(&format!("| `{w}(")), "built-in wrapper `{w}` is not in the reference");
+    }
+}
+
+#[test]
+fn every_chapter_in_the_summary_exists() {
+    let src = root().join("book/src");
+    let summary = std::fs::read_to_string(src.join("SUMMARY.md")).unwrap();
+    let mut n = 0;
+    for part in summary.split("](").skip(1) {
+        let file = &part[..part.find(')').unwrap()];
+        assert!(src.join(file).exists(), "SUMMARY.md links to missing {file}");
+        n += 1;
+    }
+    assert!(n >= 8);
+}
