@@ -301,7 +301,7 @@ fn play_steps_fixed_actions_and_reports_json() {
     assert_eq!(v["truncated"], true);
     assert_eq!(v["info"]["steps"], 3);
     let bytes = std::fs::read(&npy).unwrap();
-    assert!(bytes.starts_with(b"\x93NUMPY") && bytes.len() % 16 == 0 && bytes.len() > 16);
+    assert!(bytes.starts_with(b"\x93NUMPY") && bytes.len().is_multiple_of(16) && bytes.len() > 16);
     // Out-of-range actions are refused with the range.
     assert_user_error(
         &rlrt(&["play", "CartPole()", "--actions", "0,2"]),
@@ -346,7 +346,7 @@ fn ctrl_c_checkpoints_and_resume_continues_without_lost_or_duplicated_rows() {
     let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "Episodes(100000000)"));
     let out = dir.path().join("run");
     let cache = dir.path().join("cache");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rlrt"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_rlrt"))
         .args([
             "run",
             path.to_str().unwrap(),

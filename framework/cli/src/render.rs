@@ -123,7 +123,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
         let (mut raw, mut obs) = pipeline.reset(args.seed + ep)?;
         let (mut ret, mut t) = (0.0, 0u64);
         loop {
-            if t as usize % args.every == 0 {
+            if (t as usize).is_multiple_of(args.every) {
                 let picture = match args.picture {
                     Picture::Human => pipeline.env.render()?.unwrap_or_else(|| raw.clone()),
                     Picture::State => raw.clone(),

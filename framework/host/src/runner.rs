@@ -390,8 +390,8 @@ fn train(
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
     let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
-    let mut pipeline = Pipeline::build(scenario, &t.view, &ctx)?;
-    let mut agent = build_agent(t, &pipeline, &ctx)?;
+    let mut pipeline = Pipeline::build(scenario, &t.view, ctx)?;
+    let mut agent = build_agent(t, &pipeline, ctx)?;
     let mut shaper = match &t.shaper {
         Some(s) => {
             let sctx = ShaperContext {
@@ -408,7 +408,7 @@ fn train(
     };
     let eval = t.eval.clone();
     let mut eval_pipeline = match &eval {
-        Some(_) => Some(Pipeline::build(scenario, &t.view, &ctx)?),
+        Some(_) => Some(Pipeline::build(scenario, &t.view, ctx)?),
         None => None,
     };
 
@@ -693,7 +693,7 @@ fn collect(
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
     let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
-    let mut p = Pipeline::build(scenario, &c.view, &ctx)?;
+    let mut p = Pipeline::build(scenario, &c.view, ctx)?;
     let Some(n_actions) = p.env.action_space().discrete_n() else {
         bail!("stage `{}`: Collect needs a discrete action space", c.name)
     };
