@@ -10,7 +10,11 @@ use std::collections::BTreeMap;
 
 /// `[ 256, 256, ]` and `[256, 256]` are the same default.
 fn normalize(v: &str) -> String {
-    v.chars().filter(|c| !c.is_whitespace()).collect::<String>().replace(",]", "]").replace(",)", ")")
+    v.chars()
+        .filter(|c| !c.is_whitespace())
+        .collect::<String>()
+        .replace(",]", "]")
+        .replace(",)", ")")
 }
 
 /// Sections `### `Name`` of the reference page and their `| `field` | `default` | … |` rows.
@@ -19,7 +23,10 @@ fn reference_tables(page: &str) -> BTreeMap<String, Vec<(String, String)>> {
     let mut current: Option<String> = None;
     for line in page.lines() {
         if let Some(h) = line.strip_prefix("### `") {
-            let name = h.trim_end_matches('`').trim_end_matches("(...)").to_string();
+            let name = h
+                .trim_end_matches('`')
+                .trim_end_matches("(...)")
+                .to_string();
             tables.insert(name.clone(), Vec::new());
             current = Some(name);
         } else if let (Some(name), Some(row)) = (&current, line.strip_prefix("| `")) {
@@ -47,15 +54,25 @@ fn scenario_reference_matches_every_default_plugin_component() {
         if name.starts_with("test_") {
             continue;
         }
-        for c in plugin["components"].as_array().expect("default plugins load") {
+        for c in plugin["components"]
+            .as_array()
+            .expect("default plugins load")
+        {
             let component = c["name"].as_str().unwrap();
             let rows = tables
                 .get(component)
                 .unwrap_or_else(|| panic!("book/src/scenario-reference.md has no section ### `{component}` (plugin {name})"));
-            let Some(defaults) = c["defaults"].as_str() else { continue };
-            let fields: Vec<(String, String)> =
-                top_level_fields(defaults).into_iter().map(|(k, v)| (k, normalize(&v))).collect();
-            let documented: Vec<(String, String)> = rows.iter().map(|(k, v)| (k.clone(), normalize(v))).collect();
+            let Some(defaults) = c["defaults"].as_str() else {
+                continue;
+            };
+            let fields: Vec<(String, String)> = top_level_fields(defaults)
+                .into_iter()
+                .map(|(k, v)| (k, normalize(&v)))
+                .collect();
+            let documented: Vec<(String, String)> = rows
+                .iter()
+                .map(|(k, v)| (k.clone(), normalize(v)))
+                .collect();
             assert_eq!(
                 documented, fields,
                 "the reference table of `{component}` differs from its defaults:\n{defaults}"
@@ -66,7 +83,10 @@ fn scenario_reference_matches_every_default_plugin_component() {
     assert!(checked >= 6, "only {checked} components checked");
     for wrapper in doc["builtin"].as_array().unwrap() {
         let w = wrapper["name"].as_str().unwrap();
-        assert!(page.contains(&format!("| `{w}(")), "built-in wrapper `{w}` is not in the reference");
+        assert!(
+            page.contains(&format!("| `{w}(")),
+            "built-in wrapper `{w}` is not in the reference"
+        );
     }
 }
 
@@ -77,7 +97,10 @@ fn every_chapter_in_the_summary_exists() {
     let mut n = 0;
     for part in summary.split("](").skip(1) {
         let file = &part[..part.find(')').unwrap()];
-        assert!(src.join(file).exists(), "SUMMARY.md links to missing {file}");
+        assert!(
+            src.join(file).exists(),
+            "SUMMARY.md links to missing {file}"
+        );
         n += 1;
     }
     assert!(n >= 8);
