@@ -37,6 +37,17 @@ pub trait Env: Send {
     fn reset(&mut self, seed: Option<u64>) -> Result<(Obs, Info)>;
     /// Applies one action.
     fn step(&mut self, action: &Action) -> Result<Step>;
+    /// Applies one action whose observation nobody will look at (the inner steps of
+    /// `ActionRepeat`). An env that draws its observations may skip drawing: `obs` of the result
+    /// is then unspecified, and [`Env::current_observation`] draws it on demand. Default: `step`.
+    fn step_unobserved(&mut self, action: &Action) -> Result<Step> {
+        self.step(action)
+    }
+    /// The observation of the current state, for envs whose [`Env::step_unobserved`] skips
+    /// drawing; `None` (the default) means the last returned observation is current.
+    fn current_observation(&mut self) -> Result<Option<Obs>> {
+        Ok(None)
+    }
     /// A human-sized RGB frame (`[H, W, 3]` u8) of the current state, if the env can draw one.
     fn render(&mut self) -> Result<Option<Obs>> {
         Ok(None)
@@ -55,6 +66,12 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn step(&mut self, action: &Action) -> Result<Step> {
         (**self).step(action)
+    }
+    fn step_unobserved(&mut self, action: &Action) -> Result<Step> {
+        (**self).step_unobserved(action)
+    }
+    fn current_observation(&mut self) -> Result<Option<Obs>> {
+        (**self).current_observation()
     }
     fn render(&mut self) -> Result<Option<Obs>> {
         (**self).render()

@@ -75,6 +75,14 @@ impl<E: Env> Env for Guarded<E> {
     fn step(&mut self, action: &Action) -> Result<Step> {
         catch(self.name, "step", || self.inner.step(action))
     }
+    fn step_unobserved(&mut self, action: &Action) -> Result<Step> {
+        catch(self.name, "step", || self.inner.step_unobserved(action))
+    }
+    fn current_observation(&mut self) -> Result<Option<Obs>> {
+        catch(self.name, "current_observation", || {
+            self.inner.current_observation()
+        })
+    }
     fn render(&mut self) -> Result<Option<Obs>> {
         catch(self.name, "render", || self.inner.render())
     }

@@ -496,6 +496,23 @@ impl Env for CarRacing {
         })
     }
 
+    fn step_unobserved(&mut self, action: &Action) -> rlrt_core::Result<Step> {
+        // The physics, contacts and rewards of a step do not depend on drawing; skip it.
+        let c = self.controls(action)?;
+        let o = self.step_controls(c);
+        Ok(Step {
+            obs: Obs::u8(&[0, 0, 3], Vec::new()),
+            reward: o.reward,
+            terminated: o.terminated,
+            truncated: o.truncated,
+            info: o.info,
+        })
+    }
+
+    fn current_observation(&mut self) -> rlrt_core::Result<Option<Obs>> {
+        Ok(Some(self.observation()))
+    }
+
     fn render(&mut self) -> rlrt_core::Result<Option<Obs>> {
         Ok(Some(self.human_frame()))
     }

@@ -4,6 +4,7 @@ use crate::space::Space;
 use crate::Result;
 
 /// Repeats every action `repeat` times, summing the rewards; stops early when the episode ends.
+/// Only the last frame is observed: the inner steps use [`Env::step_unobserved`].
 pub struct ActionRepeat<E> {
     env: E,
     repeat: usize,
@@ -31,18 +32,28 @@ impl<E: Env> Env for ActionRepeat<E> {
         self.env.reset(seed)
     }
     fn step(&mut self, action: &Action) -> Result<Step> {
-        let mut step = self.env.step(action)?;
+        // Inner steps are unobserved (an env may skip drawing them); the last one is observed.
+        let mut total = 0.0;
         for _ in 1..self.repeat {
+            let step = self.env.step_unobserved(action)?;
+            total += step.reward;
             if step.terminated || step.truncated {
-                break;
+                let obs = match self.env.current_observation()? {
+                    Some(obs) => obs,
+                    None => step.obs,
+                };
+                return Ok(Step {
+                    obs,
+                    reward: total,
+                    ..step
+                });
             }
-            let next = self.env.step(action)?;
-            step = Step {
-                reward: step.reward + next.reward,
-                ..next
-            };
         }
-        Ok(step)
+        let step = self.env.step(action)?;
+        Ok(Step {
+            reward: total + step.reward,
+            ..step
+        })
     }
     fn render(&mut self) -> Result<Option<Obs>> {
         self.env.render()

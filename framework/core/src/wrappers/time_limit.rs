@@ -40,6 +40,17 @@ impl<E: Env> Env for TimeLimit<E> {
         }
         Ok(step)
     }
+    fn step_unobserved(&mut self, action: &Action) -> Result<Step> {
+        let mut step = self.env.step_unobserved(action)?;
+        self.elapsed += 1;
+        if self.elapsed >= self.max_steps && !step.terminated {
+            step.truncated = true;
+        }
+        Ok(step)
+    }
+    fn current_observation(&mut self) -> Result<Option<Obs>> {
+        self.env.current_observation()
+    }
     fn render(&mut self) -> Result<Option<Obs>> {
         self.env.render()
     }
