@@ -48,6 +48,11 @@ pub trait Agent: Send {
     fn begin_episode(&mut self, _obs: &Obs) -> Result<()> {
         Ok(())
     }
+    /// Called with the first observation of every greedy evaluation episode (which must not
+    /// change what training does next); recurrent agents reset their evaluation state here.
+    fn begin_eval_episode(&mut self, _obs: &Obs) -> Result<()> {
+        Ok(())
+    }
     /// Records a transition (e.g. into a replay buffer).
     fn observe(&mut self, transition: &Transition<'_>) -> Result<()>;
     /// Runs the updates that are due; returns their diagnostics when one ran.
@@ -72,6 +77,9 @@ impl<A: Agent + ?Sized> Agent for Box<A> {
     }
     fn begin_episode(&mut self, obs: &Obs) -> Result<()> {
         (**self).begin_episode(obs)
+    }
+    fn begin_eval_episode(&mut self, obs: &Obs) -> Result<()> {
+        (**self).begin_eval_episode(obs)
     }
     fn observe(&mut self, transition: &Transition<'_>) -> Result<()> {
         (**self).observe(transition)

@@ -95,6 +95,11 @@ impl<A: Agent> Agent for Guarded<A> {
     fn begin_episode(&mut self, obs: &Obs) -> Result<()> {
         catch(self.name, "begin_episode", || self.inner.begin_episode(obs))
     }
+    fn begin_eval_episode(&mut self, obs: &Obs) -> Result<()> {
+        catch(self.name, "begin_eval_episode", || {
+            self.inner.begin_eval_episode(obs)
+        })
+    }
     fn observe(&mut self, t: &Transition<'_>) -> Result<()> {
         catch(self.name, "observe", || self.inner.observe(t))
     }

@@ -634,6 +634,7 @@ fn evaluate(
     let mut lengths = Vec::new();
     for i in 0..e.episodes {
         let (_, mut obs) = p.reset(e.first_seed + i)?;
+        agent.begin_eval_episode(&obs)?;
         let (mut ret, mut len) = (0.0, 0u64);
         loop {
             let a = agent.act(&obs, ActMode::Greedy)?;

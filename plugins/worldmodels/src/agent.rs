@@ -280,6 +280,11 @@ impl Agent for WorldModelsAgent {
         Ok(())
     }
 
+    fn begin_eval_episode(&mut self, _obs: &Obs) -> rlrt_core::Result<()> {
+        self.greedy_state = LstmState::zeros(self.rnn.hidden());
+        Ok(())
+    }
+
     fn act(&mut self, obs: &Obs, mode: ActMode) -> rlrt_core::Result<Action> {
         let z = latent(obs)?;
         match mode {
