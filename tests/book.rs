@@ -105,3 +105,49 @@ fn every_chapter_in_the_summary_exists() {
     }
     assert!(n >= 8);
 }
+
+#[test]
+fn every_relative_link_and_include_in_the_book_resolves() {
+    let src = root().join("book/src");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "md") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        // {{#include FILE}} and {{#include FILE:anchor}}
+        for part in text.split("{{#include ").skip(1) {
+            let spec = &part[..part.find("}}").unwrap()];
+            let (file, anchor) = spec
+                .split_once(':')
+                .map_or((spec, None), |(f, a)| (f, Some(a)));
+            let target = src.join(file.trim());
+            let body = std::fs::read_to_string(&target)
+                .unwrap_or_else(|_| panic!("{}: include {} does not exist", path.display(), file));
+            if let Some(a) = anchor {
+                assert!(
+                    body.contains(&format!("ANCHOR: {a}")),
+                    "{}: no anchor `{a}` in {file}",
+                    path.display()
+                );
+            }
+            checked += 1;
+        }
+        // [text](relative/path) — not URLs, not in-page anchors.
+        for part in text.split("](").skip(1) {
+            let link = &part[..part.find(')').unwrap_or(0)];
+            let link = link.split('#').next().unwrap();
+            if link.is_empty() || link.contains("://") || link.starts_with("mailto:") {
+                continue;
+            }
+            assert!(
+                src.join(link).exists(),
+                "{}: broken link {link}",
+                path.display()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "only {checked} links and includes checked");
+}
