@@ -23,12 +23,17 @@ fn column(path: &std::path::Path, name: &str) -> Vec<f64> {
 fn lpsa_smoke_scenario_runs_every_stage() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = rlrt(&[
-        "run",
-        "scenarios/lpsa-smoke.ron",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let cache = dir.path().join("cache");
+    let o = rlrt_with_cache(
+        &root(),
+        &cache,
+        &[
+            "run",
+            "scenarios/lpsa-smoke.ron",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stdout}\n{stderr}");
     for f in [
@@ -67,4 +72,40 @@ fn lpsa_smoke_scenario_runs_every_stage() {
         );
     }
     assert!(stderr.contains("LPSA shaper ready"), "{stderr}");
+}
+
+#[test]
+fn a_second_lpsa_run_reuses_the_vae_and_the_abstract_agent() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = rlrt_with_cache(
+            &root(),
+            &cache,
+            &[
+                "run",
+                "scenarios/lpsa-smoke.ron",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success(), "{stdout}\n{stderr}");
+        (stdout, out)
+    };
+    let (first, _) = run("first");
+    assert!(!first.contains("reused from the cache"), "{first}");
+    let (second, out) = run("second");
+    for stage in ["frames", "vae", "abstract"] {
+        assert!(
+            second
+                .lines()
+                .any(|l| l.starts_with(&format!("stage `{stage}`"))
+                    && l.contains("reused from the cache")),
+            "stage {stage} was not reused:\n{second}"
+        );
+    }
+    // The reused artifacts are usable: the restored VAE checkpoint is in the new run directory.
+    assert!(out.join("vae/vae.safetensors").exists());
 }

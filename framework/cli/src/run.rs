@@ -35,7 +35,7 @@ pub struct RunArgs {
     #[arg(long)]
     jobs: Option<usize>,
     /// Recompute every stage instead of reusing completed ones from the artifact cache
-    /// ($RLRT_CACHE, default runs/.cache).
+    /// ($RLRT_CACHE, default runs/.cache); what it computes is still stored there.
     #[arg(long)]
     fresh: bool,
     /// Continue the unfinished run in this directory from its last checkpoints.
@@ -169,7 +169,12 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         tracing::info!("{reps} repetitions, {jobs} at a time");
     }
 
-    let cache = (!args.fresh).then(|| cache::Cache::new(cache::default_dir(), &session.plugins));
+    let cache = cache::Cache::new(cache::default_dir(), &session.plugins);
+    let cache = Some(if args.fresh {
+        cache.store_only()
+    } else {
+        cache
+    });
     let next = AtomicUsize::new(0);
     let results: std::sync::Mutex<Vec<(u64, Result<Vec<StageStatus>>)>> = Default::default();
     crossbeam::scope(|scope| {

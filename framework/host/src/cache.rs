@@ -5,7 +5,7 @@
 //! A stage's key hashes the rlrt version, the plugins' versions, the env, the repetition seed and
 //! the resolved configuration of this stage and every stage before it (later stages may use
 //! earlier ones by name). Entries live in `$RLRT_CACHE`, by default `runs/.cache` under the
-//! working directory; `rlrt run --fresh` ignores them.
+//! working directory; `rlrt run --fresh` recomputes every stage (and stores what it computed).
 
 use crate::loader::LoadedPlugin;
 use crate::scenario::{self, Scenario};
@@ -25,6 +25,7 @@ pub fn default_dir() -> PathBuf {
 pub struct Cache {
     root: PathBuf,
     salt: String,
+    reuse: bool,
 }
 
 impl Cache {
@@ -34,7 +35,17 @@ impl Cache {
         for p in plugins {
             salt += &format!("{} {}; ", p.package, p.version);
         }
-        Cache { root, salt }
+        Cache {
+            root,
+            salt,
+            reuse: true,
+        }
+    }
+
+    /// A cache that stores what runs compute but never restores (`rlrt run --fresh`).
+    pub fn store_only(mut self) -> Cache {
+        self.reuse = false;
+        self
     }
 
     /// The key of stage `index` of `scenario` run with `seed`.
@@ -63,7 +74,7 @@ impl Cache {
     /// Copies the cached stage `key` into `stage_dir` if there is one; true when it did.
     pub fn restore(&self, key: &str, stage_dir: &Path) -> Result<bool> {
         let entry = self.entry(key);
-        if !entry.join("status.json").exists() {
+        if !self.reuse || !entry.join("status.json").exists() {
             return Ok(false);
         }
         if stage_dir.exists() {

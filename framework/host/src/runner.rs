@@ -76,7 +76,7 @@ pub struct RunOptions<'a> {
     pub stop: &'a AtomicBool,
     /// Progress reporting.
     pub events: &'a dyn Events,
-    /// The artifact cache, unless disabled (`--fresh`).
+    /// The artifact cache (with `--fresh`, one that only stores).
     pub cache: Option<&'a Cache>,
 }
 
