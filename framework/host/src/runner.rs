@@ -105,6 +105,37 @@ struct Progressed {
     wall_time_s: f64,
     episode_rows: u64,
     eval_rows: u64,
+    /// Data rows of every CSV table in the stage directory (the runner's and the components'
+    /// own, e.g. `learn.csv`, `shaping.csv`) when the checkpoint was written.
+    #[serde(default)]
+    tables: std::collections::BTreeMap<String, u64>,
+}
+
+/// The data rows of every `*.csv` in `dir`.
+fn table_rows(dir: &Path) -> Result<std::collections::BTreeMap<String, u64>> {
+    let mut rows = std::collections::BTreeMap::new();
+    for e in std::fs::read_dir(dir)?.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".csv") {
+            let text = std::fs::read_to_string(e.path())?;
+            rows.insert(name, text.lines().count().saturating_sub(1) as u64);
+        }
+    }
+    Ok(rows)
+}
+
+/// Cuts every table recorded in a checkpoint back to its recorded rows (before any component
+/// opens them), so a resumed stage has no duplicated rows.
+fn truncate_tables(dir: &Path, tables: &std::collections::BTreeMap<String, u64>) -> Result<()> {
+    for (name, rows) in tables {
+        let path = dir.join(name);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let kept: Vec<&str> = text.lines().take(*rows as usize + 1).collect();
+        crate::rundir::write_atomic(&path, (kept.join("\n") + "\n").as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Runs every stage of one repetition of `scenario` (seeded `seed`) into `dir`.
@@ -390,6 +421,19 @@ fn train(
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
     let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
+    let ckpt = dir.join("checkpoint");
+    let resumed: Option<Progressed> = match std::fs::read(ckpt.join("runner.json")) {
+        Ok(bytes) => Some(
+            serde_json::from_slice(&bytes)
+                .with_context(|| format!("{} is damaged", ckpt.join("runner.json").display()))?,
+        ),
+        Err(_) => None,
+    };
+    match &resumed {
+        Some(at) => truncate_tables(dir, &at.tables)?,
+        // No checkpoint: the stage starts over, so rows of an earlier attempt are dropped.
+        None => truncate_tables(dir, &table_rows(dir)?.into_keys().map(|k| (k, 0)).collect())?,
+    }
     let mut pipeline = Pipeline::build(scenario, &t.view, ctx)?;
     let mut agent = build_agent(t, &pipeline, ctx)?;
     let mut shaper = match &t.shaper {
@@ -419,17 +463,16 @@ fn train(
     };
 
     // Resume from the checkpoint, if there is one.
-    let ckpt = dir.join("checkpoint");
     let mut at = Progressed {
         episodes: 0,
         env_steps: 0,
         wall_time_s: 0.0,
         episode_rows: 0,
         eval_rows: 0,
+        tables: Default::default(),
     };
-    if ckpt.join("runner.json").exists() {
-        at = serde_json::from_slice(&std::fs::read(ckpt.join("runner.json"))?)
-            .with_context(|| format!("{} is damaged", ckpt.join("runner.json").display()))?;
+    if let Some(saved) = resumed {
+        at = saved;
         agent
             .load(&ckpt.join("agent"))
             .with_context(|| format!("resuming from {}", ckpt.display()))?;
@@ -670,6 +713,8 @@ fn evaluate(
 
 /// Writes the checkpoint into `<dir>.tmp`, then swaps it in, so a crash leaves the previous one.
 fn checkpoint(dir: &Path, agent: &dyn Agent, at: &Progressed) -> Result<()> {
+    let mut at = at.clone();
+    at.tables = table_rows(dir.parent().unwrap_or(Path::new(".")))?;
     let tmp = dir.with_extension("tmp");
     let old = dir.with_extension("old");
     let _ = std::fs::remove_dir_all(&tmp);
@@ -677,7 +722,7 @@ fn checkpoint(dir: &Path, agent: &dyn Agent, at: &Progressed) -> Result<()> {
     agent
         .save(&tmp.join("agent"))
         .context("saving the agent's checkpoint")?;
-    crate::rundir::write_atomic(&tmp.join("runner.json"), &serde_json::to_vec_pretty(at)?)?;
+    crate::rundir::write_atomic(&tmp.join("runner.json"), &serde_json::to_vec_pretty(&at)?)?;
     let _ = std::fs::remove_dir_all(&old);
     if dir.exists() {
         std::fs::rename(dir, &old)?;

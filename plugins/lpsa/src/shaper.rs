@@ -148,6 +148,10 @@ impl Shaper for Lpsa {
         self.episode.length += 1;
         self.episode.ret += step.reward;
         self.episode.shaping += f;
+        if step.terminated || step.truncated {
+            // Logged as soon as the episode ends, so a checkpoint taken after it includes its row.
+            self.finish_episode()?;
+        }
         Ok(f)
     }
 
