@@ -123,12 +123,12 @@ impl Scanner<'_> {
             while self.i < self.s.len() && self.s[self.i].is_ascii_whitespace() {
                 self.i += 1;
             }
-            if self.s[self.i..].starts_with(b"//") {
+            if self.rest().starts_with(b"//") {
                 while self.i < self.s.len() && self.s[self.i] != b'\n' {
                     self.i += 1;
                 }
-            } else if self.s[self.i..].starts_with(b"/*") {
-                let rest = &self.s[self.i + 2..];
+            } else if self.rest().starts_with(b"/*") {
+                let rest = &self.s[(self.i + 2).min(self.s.len())..];
                 self.i += 2 + rest
                     .windows(2)
                     .position(|w| w == b"*/")
@@ -141,13 +141,18 @@ impl Scanner<'_> {
 
     fn skip_attributes(&mut self) {
         self.skip_ws();
-        while self.s[self.i..].starts_with(b"#![") {
+        while self.rest().starts_with(b"#![") {
             while self.i < self.s.len() && self.s[self.i] != b']' {
                 self.i += 1;
             }
             self.i += 1;
             self.skip_ws();
         }
+    }
+
+    /// The unread input (empty past the end).
+    fn rest(&self) -> &[u8] {
+        self.s.get(self.i..).unwrap_or(&[])
     }
 
     fn peek(&self) -> Option<u8> {
@@ -328,6 +333,24 @@ Scenario(
         Train(name: "train", agent: Random(), budget: Episodes(20)),
     ],
 )"#;
+
+    #[test]
+    fn malformed_input_is_an_error_not_a_panic() {
+        for bad in [
+            "",
+            "(",
+            "(a: \"x\\",
+            "/*",
+            "Scenario(a: [1, 2",
+            "#![enable(",
+        ] {
+            assert!(
+                apply(bad, &["a=1".into()]).is_err(),
+                "{bad:?} is not valid RON"
+            );
+            assert!(top_level_fields(bad).is_empty(), "{bad:?}");
+        }
+    }
 
     #[test]
     fn lists_top_level_fields() {
