@@ -99,16 +99,9 @@ impl VecEnv {
             seeds.len(),
             self.len
         );
-        let mut at = 0;
-        for w in &self.workers {
-            w.commands
-                .send(Command::Reset(seeds[at..at + w.count].to_vec()))
-                .map_err(|_| worker_gone())?;
-            at += w.count;
-        }
         let mut out = Vec::with_capacity(self.len);
-        for w in &self.workers {
-            match w.replies.recv().map_err(|_| worker_gone())? {
+        for reply in self.round(|r| Command::Reset(seeds[r].to_vec()))? {
+            match reply {
                 Reply::Reset(r) => out.extend(r),
                 Reply::Step(_) => anyhow::bail!("VecEnv: out-of-order reply"),
             }
@@ -125,21 +118,29 @@ impl VecEnv {
             actions.len(),
             self.len
         );
-        let mut at = 0;
-        for w in &self.workers {
-            w.commands
-                .send(Command::Step(actions[at..at + w.count].to_vec()))
-                .map_err(|_| worker_gone())?;
-            at += w.count;
-        }
         let mut out = Vec::with_capacity(self.len);
-        for w in &self.workers {
-            match w.replies.recv().map_err(|_| worker_gone())? {
+        for reply in self.round(|r| Command::Step(actions[r].to_vec()))? {
+            match reply {
                 Reply::Step(r) => out.extend(r),
                 Reply::Reset(_) => anyhow::bail!("VecEnv: out-of-order reply"),
             }
         }
         out.into_iter().collect()
+    }
+
+    /// Sends every worker the command for its range of envs, then collects the replies in order.
+    fn round(&self, command: impl Fn(std::ops::Range<usize>) -> Command) -> Result<Vec<Reply>> {
+        let mut at = 0;
+        for w in &self.workers {
+            w.commands
+                .send(command(at..at + w.count))
+                .map_err(|_| worker_gone())?;
+            at += w.count;
+        }
+        self.workers
+            .iter()
+            .map(|w| w.replies.recv().map_err(|_| worker_gone()))
+            .collect()
     }
 }
 

@@ -254,6 +254,16 @@ impl<'a> RunArtifacts<'a> {
             .find(|(_, s)| s.name() == name)
             .with_context(|| format!("no stage named `{name}` in this scenario"))
     }
+
+    /// The build context of stage `index`, whose directory is `dir`.
+    fn context<'c>(&'c self, index: usize, dir: &'c Path) -> BuildContext<'c> {
+        BuildContext {
+            seed: seed::stage_seed(self.seed, index),
+            stage_dir: dir,
+            artifacts: self,
+            progress: &NoProgress,
+        }
+    }
 }
 
 impl Artifacts for RunArtifacts<'_> {
@@ -267,12 +277,7 @@ impl Artifacts for RunArtifacts<'_> {
             bail!("stage `{stage}` is not a `Fit` stage")
         };
         let dir = self.dir.join(stage);
-        let ctx = BuildContext {
-            seed: seed::stage_seed(self.seed, index),
-            stage_dir: &dir,
-            artifacts: self,
-            progress: &NoProgress,
-        };
+        let ctx = self.context(index, &dir);
         fit.model
             .load(&dir, &ctx)
             .with_context(|| format!("loading the abstraction fitted by stage `{stage}`"))
@@ -283,12 +288,7 @@ impl Artifacts for RunArtifacts<'_> {
             bail!("stage `{stage}` is not a `Train` stage")
         };
         let dir = self.dir.join(stage);
-        let ctx = BuildContext {
-            seed: seed::stage_seed(self.seed, index),
-            stage_dir: &dir,
-            artifacts: self,
-            progress: &NoProgress,
-        };
+        let ctx = self.context(index, &dir);
         let pipeline = Pipeline::build(self.scenario, &t.view, &ctx)?;
         let mut agent = build_agent(t, &pipeline, &ctx)?;
         let ckpt = dir.join("checkpoint").join("agent");
