@@ -98,10 +98,12 @@ fn env_config(spec: &str) -> Result<(Box<dyn EnvConfig>, String)> {
     .map_err(|e| rlrt_host::error::ScenarioError::from_ron(Path::new("<env argument>"), spec, e))?;
     let text = scenario::to_ron(&c)
         .map(|t| {
-            t.lines()
+            let one_line: Vec<&str> = t
+                .lines()
                 .filter(|l| !l.starts_with("#!"))
-                .collect::<Vec<_>>()
-                .join(" ")
+                .map(str::trim)
+                .collect();
+            one_line.join(" ").replace("( ", "(").replace(", )", ")")
         })
         .unwrap_or_else(|_| spec.to_string());
     Ok((c.config, text))
