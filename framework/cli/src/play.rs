@@ -77,8 +77,9 @@ fn parse_actions(text: &str, space: &Space) -> Result<Vec<Action>> {
 /// Every plugin on the search path, loaded into one registry (broken ones are reported and skipped).
 pub fn registry_with_all_plugins() -> Registry {
     let mut registry = session::builtin_registry();
-    for (name, file) in loader::discover(&loader::search_path(&[])) {
-        if let Err(e) = loader::load(&name, &file, &mut registry) {
+    for (name, _) in loader::discover(&loader::search_path(&[])) {
+        // Tries every copy of the plugin on the path, so a stale one does not hide a good one.
+        if let Err(e) = session::load_plugins(std::slice::from_ref(&name), &[], &mut registry) {
             tracing::warn!("skipping plugin {name}: {e}");
         }
     }

@@ -232,9 +232,17 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
         what,
         fix: fix.into(),
     };
-    let rebuild = "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
-                   (in this workspace: `cargo build --release`; out of tree: `cargo build --release` in the plugin's \
-                   directory, with its rlrt-core path dependency pointing at this checkout)";
+    let build = if plugin::BUILD_PROFILE.starts_with("release") {
+        "cargo build --release"
+    } else {
+        "cargo build"
+    };
+    let rebuild = format!(
+        "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
+         (in this workspace: `{build}`; out of tree: `{build}` in the plugin's directory, with its \
+         rlrt-core path dependency pointing at this checkout)"
+    );
+    let rebuild = rebuild.as_str();
     // SAFETY: the first 16 bytes of every declaration version are magic, version and size.
     let (magic, version, size) = unsafe {
         let magic = std::ptr::read_unaligned(ptr as *const [u8; 8]);
