@@ -111,7 +111,8 @@ pub fn generate(opts: &Options) -> Result<summary::Summary> {
     )?;
     figures.push(FIG_WALL_TIME.to_string());
     let evals = series(|c| &c.eval_by_episode);
-    if !evals.is_empty() {
+    // A curve needs two evaluations; with only a final one per run, the summary has the numbers.
+    if evals.iter().any(|s| s.band.x.len() >= 2) {
         plot::line_chart(
             &opts.out.join(FIG_EVAL),
             "Greedy evaluation return vs training episodes (mean, 95 % t-band)",
