@@ -39,6 +39,35 @@ fn gather_planes<E: Float>(
 }
 
 /// The inverse of [`gather_planes`]: `dst[j][row·len + i] = src[row][j·len + i]`.
+/// `out = a · b` for `a` (rows × kp, row-major) and `b` (kp × count·pos, row-major), where `out`
+/// holds `count` planes of rows × pos (one per image): written straight into `out` for a single
+/// image, otherwise through `tmp` (rows × count·pos) and a scatter into the planes.
+fn matmul_planes<E: Float>(
+    (rows, kp): (usize, usize),
+    count: usize,
+    pos: usize,
+    a: &[E],
+    b: &[E],
+    tmp: &mut [E],
+    out: &mut [E],
+) {
+    let m = count * pos;
+    let dst: &mut [E] = if count == 1 { out } else { &mut *tmp };
+    matmul(
+        (rows, m, kp),
+        dst,
+        Layout::row_major(m),
+        false,
+        a,
+        Layout::row_major(kp),
+        b,
+        Layout::row_major(m),
+    );
+    if count > 1 {
+        scatter_planes(tmp, count, rows, pos, out);
+    }
+}
+
 fn scatter_planes<E: Float>(src: &[E], count: usize, rows: usize, len: usize, dst: &mut [E]) {
     let ld = count * len;
     for j in 0..count {
@@ -105,30 +134,7 @@ pub fn conv2d_forward<E: Float>(
                 im2col(g, img, &mut cols, m, j * pos, &mut scratch);
             }
             let out = &mut y[(i - range.start) * o * pos..(i - range.start + count) * o * pos];
-            if count == 1 {
-                matmul(
-                    (o, pos, kp),
-                    out,
-                    Layout::row_major(pos),
-                    false,
-                    w,
-                    Layout::row_major(kp),
-                    &cols,
-                    Layout::row_major(pos),
-                );
-            } else {
-                matmul(
-                    (o, m, kp),
-                    &mut tmp,
-                    Layout::row_major(m),
-                    false,
-                    w,
-                    Layout::row_major(kp),
-                    &cols,
-                    Layout::row_major(m),
-                );
-                scatter_planes(&tmp, count, o, pos, out);
-            }
+            matmul_planes((o, kp), count, pos, w, &cols, &mut tmp, out);
             for (plane, &bias) in out.chunks_mut(pos).zip(b.iter().cycle()) {
                 plane.iter_mut().for_each(|v| *v += bias);
             }
@@ -427,30 +433,7 @@ pub fn conv_transpose2d_backward<E: Float>(
                     let out =
                         &mut dx[(i - range.start) * ci * pos..(i - range.start + count) * ci * pos];
                     // dxc (ci × m) = w (ci × kp) · dcols (kp × m)
-                    if count == 1 {
-                        matmul(
-                            (ci, m, kp),
-                            out,
-                            Layout::row_major(m),
-                            false,
-                            w,
-                            Layout::row_major(kp),
-                            &dcols,
-                            Layout::row_major(m),
-                        );
-                    } else {
-                        matmul(
-                            (ci, m, kp),
-                            &mut dxc,
-                            Layout::row_major(m),
-                            false,
-                            w,
-                            Layout::row_major(kp),
-                            &dcols,
-                            Layout::row_major(m),
-                        );
-                        scatter_planes(&dxc, count, ci, pos, out);
-                    }
+                    matmul_planes((ci, kp), count, pos, w, &dcols, &mut dxc, out);
                 }
                 i += count;
             }
