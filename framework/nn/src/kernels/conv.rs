@@ -20,6 +20,23 @@ fn chunk_images(positions: usize) -> usize {
 
 /// Gathers plane `row` of each image in `images` (each `rows × len`) side by side:
 /// `dst[row][j·len + i] = images[j][row·len + i]`.
+/// Images `first..first + count` of `src` (each `rows × len`) as one `rows × count·len` matrix:
+/// the images themselves for a single one, else gathered side by side into `buf`.
+fn planes_side_by_side<'a, E: Float>(
+    src: &'a [E],
+    first: usize,
+    count: usize,
+    rows: usize,
+    len: usize,
+    buf: &'a mut [E],
+) -> &'a [E] {
+    if count == 1 {
+        return &src[first * rows * len..(first + 1) * rows * len];
+    }
+    gather_planes(src, first, count, rows, len, buf);
+    &buf[..rows * count * len]
+}
+
 fn gather_planes<E: Float>(
     src: &[E],
     first: usize,
@@ -230,13 +247,7 @@ pub fn conv2d_backward<E: Float>(
                     let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
                     im2col(g, img, &mut cols, m, j * pos, &mut scratch);
                 }
-                let dy_chunk = &dy[i * o * pos..(i + count) * o * pos];
-                let dyc: &[E] = if count == 1 {
-                    dy_chunk
-                } else {
-                    gather_planes(dy, i, count, o, pos, &mut dyc);
-                    &dyc[..o * m]
-                };
+                let dyc = planes_side_by_side(dy, i, count, o, pos, &mut dyc);
                 // dwᵀ (kp × o) += cols (kp × m) · dycᵀ (m × o)
                 matmul(
                     (kp, o, m),
@@ -314,13 +325,7 @@ pub fn conv_transpose2d_forward<E: Float>(
         while i < range.end {
             let count = nb.min(range.end - i);
             let m = count * pos;
-            let x_chunk = &x[i * ci * pos..(i + count) * ci * pos];
-            let xc: &[E] = if count == 1 {
-                x_chunk
-            } else {
-                gather_planes(x, i, count, ci, pos, &mut xc);
-                &xc[..ci * m]
-            };
+            let xc = planes_side_by_side(x, i, count, ci, pos, &mut xc);
             // cols (kp × m) = wᵀ (kp × ci) · xc (ci × m)
             matmul(
                 (kp, m, ci),
@@ -411,13 +416,7 @@ pub fn conv_transpose2d_backward<E: Float>(
                         pdb[c] += s;
                     }
                 }
-                let x_chunk = &x[i * ci * pos..(i + count) * ci * pos];
-                let xc: &[E] = if count == 1 {
-                    x_chunk
-                } else {
-                    gather_planes(x, i, count, ci, pos, &mut xc);
-                    &xc[..ci * m]
-                };
+                let xc = planes_side_by_side(x, i, count, ci, pos, &mut xc);
                 // dwᵀ (kp × ci) += dcols (kp × m) · xcᵀ (m × ci)
                 matmul(
                     (kp, ci, m),
