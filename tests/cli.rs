@@ -201,6 +201,20 @@ fn out_of_range_values_and_type_errors_are_positioned() {
         &rlrt(&["check", path.to_str().unwrap()]),
         &["scenario.ron:5:", "max_steps must be at least 1"],
     );
+    let (_d, path) = scenario_file(&GOOD.replace("Episodes(30)", "Episodes(0)"));
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["scenario.ron", "budget must be positive"],
+    );
+    let collect = GOOD.replace(
+        "stages: [",
+        "stages: [\n        Collect(name: \"frames\", steps: 0),",
+    );
+    let (_d, path) = scenario_file(&collect);
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["stage `frames`: `steps` must be at least 1"],
+    );
     let (_d, path) = scenario_file(&GOOD.replace("max_steps: 200", "max_steps: \"many\""));
     assert_user_error(
         &rlrt(&["check", path.to_str().unwrap()]),

@@ -245,6 +245,11 @@ impl Scenario {
                     ));
                 }
             }
+            if let Stage::Collect(c) = stage {
+                if c.steps == 0 {
+                    return Err(format!("stage `{name}`: `steps` must be at least 1"));
+                }
+            }
             if let Stage::Train(t) = stage {
                 if let Budget::Episodes(0) | Budget::Steps(0) = t.budget {
                     return Err(format!("stage `{name}`: the budget must be positive"));
