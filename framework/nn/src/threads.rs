@@ -70,6 +70,20 @@ pub(crate) fn map<I: Send, R: Send>(items: Vec<I>, f: impl Fn(I) -> R + Sync + S
     pool().install(|| items.into_par_iter().map(f).collect())
 }
 
+/// Runs `f` on matching parts of `dst` and `src` (same length), one part per worker thread.
+pub(crate) fn zip_parts<E: Send + Sync>(
+    dst: &mut [E],
+    src: &[E],
+    f: impl Fn(&mut [E], &[E]) + Sync + Send,
+) {
+    assert_eq!(dst.len(), src.len());
+    let ranges = ranges(dst.len(), num_threads());
+    let parts = split_mut(dst, &ranges, 1);
+    map(ranges.into_iter().zip(parts).collect(), |(r, d)| {
+        f(d, &src[r])
+    });
+}
+
 /// Splits `data` into consecutive slices of `unit * range.len()` elements, one per range.
 pub(crate) fn split_mut<'a, E>(
     mut data: &'a mut [E],

@@ -19,10 +19,9 @@ impl Activation {
     pub fn apply<E: Float>(self, y: &mut [E]) {
         match self {
             Activation::Identity => {}
+            // A select, not a conditional store, so that the loop vectorises.
             Activation::Relu => y.iter_mut().for_each(|v| {
-                if *v < E::ZERO {
-                    *v = E::ZERO
-                }
+                *v = if *v < E::ZERO { E::ZERO } else { *v };
             }),
             Activation::Sigmoid => y.iter_mut().for_each(|v| *v = v.sigmoid()),
         }
@@ -35,9 +34,7 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| {
-                if v <= E::ZERO {
-                    *d = E::ZERO
-                }
+                *d = if v <= E::ZERO { E::ZERO } else { *d };
             }),
             Activation::Sigmoid => dy
                 .iter_mut()

@@ -1,9 +1,11 @@
 //! Batched 2-D convolution and transposed convolution (im2col/col2im + gemm), forward and backward.
 //!
 //! The batch is split into one contiguous range of images per worker thread; each thread walks its
-//! range in chunks of images whose patch matrices, side by side, have about [`CHUNK_COLUMNS`]
-//! columns (enough for a efficient product, small enough to stay in L2). Weight and bias gradients
-//! are summed per thread and then added in thread order.
+//! range in chunks of images whose patch matrices, side by side, have at least [`CHUNK_COLUMNS`]
+//! columns: layers with many output positions go image by image, straight into their output,
+//! and small ones (down to one position per image in the VAE decoder) still get a product wide
+//! enough to be efficient. Weight and bias gradients are summed per thread and then added in
+//! thread order.
 
 use super::activation::Activation;
 use super::gemm::{matmul, Layout};
@@ -11,8 +13,10 @@ use super::im2col::{col2im, im2col, ConvGeometry};
 use crate::float::Float;
 use crate::threads;
 
-/// Target width (columns) of the patch matrix one thread works on at a time.
-pub const CHUNK_COLUMNS: usize = 1024;
+/// Least width (columns) of the patch matrix one thread works on at a time: per-image products
+/// were as fast as wider ones from 64 columns on, and need no gathering or scattering copies
+/// (`examples/gemm_shapes.rs`).
+pub const CHUNK_COLUMNS: usize = 256;
 
 fn chunk_images(positions: usize) -> usize {
     (CHUNK_COLUMNS / positions.max(1)).max(1)
@@ -275,7 +279,6 @@ pub fn conv2d_backward<E: Float>(
                     for j in 0..count {
                         let k0 = (i - range.start + j) * g.input_len();
                         let img = &mut dx[k0..k0 + g.input_len()];
-                        img.fill(E::ZERO);
                         col2im(g, &dcols, m, j * pos, img, &mut scratch);
                     }
                 }
@@ -340,7 +343,6 @@ pub fn conv_transpose2d_forward<E: Float>(
             for j in 0..count {
                 let k0 = (i - range.start + j) * g.input_len();
                 let img = &mut y[k0..k0 + g.input_len()];
-                img.fill(E::ZERO);
                 col2im(g, &cols, m, j * pos, img, &mut scratch);
                 let plane = g.height * g.width;
                 for (c, bias) in b.iter().enumerate() {

@@ -12,6 +12,7 @@ use crate::kernels::conv::{
 use crate::kernels::im2col::ConvGeometry;
 use crate::kernels::linear::{linear_backward, linear_forward};
 use crate::param::Param;
+use crate::threads;
 
 /// What a layer computes, with its fixed sizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -252,7 +253,7 @@ impl<E: Float> BackwardHandle<E> {
         mut dy: Vec<E>,
         input_grad: bool,
     ) -> Option<Vec<E>> {
-        self.act.backward(y, &mut dy);
+        threads::zip_parts(&mut dy, y, |dy, y| self.act.backward(y, dy));
         let mut dx = input_grad.then(|| vec![E::ZERO; x.len()]);
         let mut dw = self.dw.lock().unwrap_or_else(|e| e.into_inner());
         let mut db = self.db.lock().unwrap_or_else(|e| e.into_inner());

@@ -1,9 +1,10 @@
 //! Adam (Kingma & Ba 2015) as in `torch.optim.Adam`, over [`Param`]s, with its moments exposed
 //! so a checkpoint can store them and a resumed run continues bit for bit.
 
-use super::for_chunks;
+use super::ELEMENTWISE_CHUNK;
 use crate::checkpoint::Tensors;
 use crate::param::Param;
+use crate::threads;
 
 /// Adam's hyper-parameters (PyTorch's defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,19 +88,19 @@ impl Adam {
             let shared = p.shared_grad();
             let grad = shared.lock().unwrap_or_else(|e| e.into_inner());
             let (m, v) = (&mut self.m[i], &mut self.v[i]);
-            for_chunks(m, [&grad], |m, [g]| {
-                m.iter_mut()
-                    .zip(g)
-                    .for_each(|(m, g)| *m = beta1 * *m + (1.0 - beta1) * g)
-            });
-            for_chunks(v, [&grad], |v, [g]| {
-                v.iter_mut()
-                    .zip(g)
-                    .for_each(|(v, g)| *v = beta2 * *v + (1.0 - beta2) * g * g)
-            });
-            for_chunks(p.value_mut(), [m, v], |w, [m, v]| {
-                for ((w, m), v) in w.iter_mut().zip(m).zip(v) {
-                    *w -= step_size * m / (v.sqrt() / bias2_sqrt + eps);
+            // One pass over (w, m, v, g), in chunks spread over the worker threads.
+            let chunks: Vec<_> = p
+                .value_mut()
+                .chunks_mut(ELEMENTWISE_CHUNK)
+                .zip(m.chunks_mut(ELEMENTWISE_CHUNK))
+                .zip(v.chunks_mut(ELEMENTWISE_CHUNK))
+                .zip(grad.chunks(ELEMENTWISE_CHUNK))
+                .collect();
+            threads::map(chunks, |(((w, m), v), g)| {
+                for (((w, m), v), g) in w.iter_mut().zip(m).zip(v).zip(g) {
+                    *m = beta1 * *m + (1.0 - beta1) * g;
+                    *v = beta2 * *v + (1.0 - beta2) * g * g;
+                    *w -= step_size * *m / (v.sqrt() / bias2_sqrt + eps);
                 }
             });
         }

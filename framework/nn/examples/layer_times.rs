@@ -1,0 +1,122 @@
+//! Times every layer kernel of the Nature CNN and the VAE at B = 128 (forward, backward), with
+//! the thread count from `T` (default 2) and an optional name filter.
+//!
+//! `T=2 cargo run --release -p rlrt-nn --example layer_times [-- FILTER]`
+
+use rlrt_nn::kernels::activation::Activation;
+use rlrt_nn::kernels::conv::*;
+use rlrt_nn::kernels::im2col::ConvGeometry;
+use rlrt_nn::kernels::linear::*;
+use std::time::Instant;
+
+fn time(mut f: impl FnMut()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..7)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[3]
+}
+
+fn v(n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
+        .collect()
+}
+
+fn main() {
+    rlrt_nn::threads::set_num_threads(std::env::var("T").map(|t| t.parse().unwrap()).unwrap_or(2))
+        .unwrap();
+    let n = 128;
+    let mut total = 0.0;
+    // (name, channels, hw, out, k, s, p, transposed)
+    let convs = [
+        ("q.conv1", 4, 96, 32, 8, 4, 0, false),
+        ("q.conv2", 32, 23, 64, 4, 2, 0, false),
+        ("q.conv3", 64, 10, 64, 3, 1, 0, false),
+        ("v.enc1", 3, 64, 32, 4, 2, 0, false),
+        ("v.enc2", 32, 31, 64, 4, 2, 0, false),
+        ("v.enc3", 64, 14, 128, 4, 2, 0, false),
+        ("v.enc4", 128, 6, 256, 4, 2, 0, false),
+        // transposed: geometry of the adjoint conv (output image channels × size), in = in_channels
+        ("v.dec1", 128, 5, 1024, 5, 2, 0, true),
+        ("v.dec2", 64, 13, 128, 5, 2, 0, true),
+        ("v.dec3", 32, 30, 64, 6, 2, 0, true),
+        ("v.dec4", 3, 64, 32, 6, 2, 0, true),
+    ];
+    for (name, c, hw, o, k, s, p, tr) in convs {
+        if let Some(f) = std::env::args().nth(1) {
+            if !name.contains(&f) {
+                continue;
+            }
+        }
+        let g = ConvGeometry::new(c, (hw, hw), k, s, p).unwrap();
+        let flops = 2.0 * (o * g.patch_len() * g.positions() * n) as f64;
+        if !tr {
+            let x = v(n * g.input_len());
+            let w = v(o * g.patch_len());
+            let b = v(o);
+            let mut y = vec![0f32; n * o * g.positions()];
+            let f = time(|| conv2d_forward(&g, &x, &w, &b, Activation::Relu, &mut y));
+            let mut dx = vec![0f32; x.len()];
+            let mut dw = vec![0f32; w.len()];
+            let mut db = vec![0f32; o];
+            let bd = time(|| conv2d_backward(&g, &x, &w, &y, Some(&mut dx), &mut dw, &mut db));
+            let bn = time(|| conv2d_backward(&g, &x, &w, &y, None, &mut dw, &mut db));
+            println!("{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})  bwd-dx {bn:7.2} ({:5.1})", flops / f / 1e6, 2.0 * flops / bd / 1e6, flops / bn / 1e6);
+            total += f + bd;
+        } else {
+            // x: n × o(in_channels) × positions
+            let x = v(n * o * g.positions());
+            let w = v(o * g.patch_len());
+            let b = v(g.channels);
+            let mut y = vec![0f32; n * g.input_len()];
+            let f = time(|| conv_transpose2d_forward(&g, &x, &w, &b, Activation::Relu, &mut y));
+            let mut dx = vec![0f32; x.len()];
+            let mut dw = vec![0f32; w.len()];
+            let mut db = vec![0f32; g.channels];
+            let bd =
+                time(|| conv_transpose2d_backward(&g, &x, &w, &y, Some(&mut dx), &mut dw, &mut db));
+            println!(
+                "{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})",
+                flops / f / 1e6,
+                2.0 * flops / bd / 1e6
+            );
+        }
+    }
+    for (name, i, o) in [
+        ("q.fc1", 4096, 512),
+        ("q.out", 512, 20),
+        ("v.mu", 1024, 128),
+        ("v.dec_fc", 128, 1024),
+    ] {
+        if let Some(f) = std::env::args().nth(1) {
+            if !name.contains(&f) {
+                continue;
+            }
+        }
+        let flops = 2.0 * (i * o * n) as f64;
+        let x = v(n * i);
+        let w = v(o * i);
+        let b = v(o);
+        let mut y = vec![0f32; n * o];
+        let f = time(|| linear_forward(&x, &w, &b, Activation::Relu, &mut y));
+        let mut dx = vec![0f32; x.len()];
+        let mut dw = vec![0f32; w.len()];
+        let mut db = vec![0f32; o];
+        let bd = time(|| linear_backward(&x, &w, &y, Some(&mut dx), &mut dw, &mut db));
+        println!(
+            "{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})",
+            flops / f / 1e6,
+            2.0 * flops / bd / 1e6
+        );
+        if name.starts_with("q.") {
+            total += f + bd;
+        }
+    }
+    println!("dqn layers fwd+bwd(dx) sum: {total:.1} ms (+ target fwd)");
+}
