@@ -3,6 +3,8 @@
 //! `cargo run --release -p rlrt-nn --example im2col_times [-- FILTER]`
 
 use rlrt_nn::kernels::im2col::{col2im, im2col, ConvGeometry};
+use rlrt_nn::kernels::im2row::{im2row, row2im};
+use rlrt_nn::kernels::layout::ImageLayout;
 use std::time::Instant;
 
 fn main() {
@@ -47,6 +49,28 @@ fn main() {
             }
             tc = tc.min(t.elapsed().as_secs_f64() / reps as f64 * 1e6);
         }
+        let mut tr = [f64::MAX; 2];
+        for (l, layout) in [ImageLayout::ChannelsFirst, ImageLayout::ChannelsLast]
+            .into_iter()
+            .enumerate()
+        {
+            for _ in 0..15 {
+                let t = Instant::now();
+                for _ in 0..reps {
+                    im2row(&g, layout, &x, 0..g.positions(), &mut cols);
+                }
+                tr[l] = tr[l].min(t.elapsed().as_secs_f64() / reps as f64 * 1e6);
+            }
+        }
+        let mut tb = f64::MAX;
+        for _ in 0..15 {
+            let t = Instant::now();
+            for _ in 0..reps {
+                row2im(&g, ImageLayout::ChannelsLast, &cols, &mut xx);
+            }
+            tb = tb.min(t.elapsed().as_secs_f64() / reps as f64 * 1e6);
+        }
+        println!("{name:8} im2row channels-first {:7.1} us, channels-last {:7.1} us, row2im channels-last {tb:7.1} us", tr[0], tr[1]);
         let gemm_us = 2.0 * (g.patch_len() * g.positions()) as f64 * 64.0 / 120e9 * 1e6;
         println!("{name:8} cols {:7} elems  im2col {ti:7.1} us  col2im {tc:7.1} us   (gemm at 120 GF/s with 64 out ch: {gemm_us:.1} us)", g.patch_len() * g.positions());
     }

@@ -5,7 +5,9 @@
 
 use rlrt_nn::kernels::activation::Activation;
 use rlrt_nn::kernels::conv::*;
+use rlrt_nn::kernels::conv_transpose::*;
 use rlrt_nn::kernels::im2col::ConvGeometry;
+use rlrt_nn::kernels::layout::ImageLayout;
 use rlrt_nn::kernels::linear::*;
 use std::time::Instant;
 
@@ -61,12 +63,27 @@ fn main() {
             let w = v(o * g.patch_len());
             let b = v(o);
             let mut y = vec![0f32; n * o * g.positions()];
-            let f = time(|| conv2d_forward(&g, &x, &w, &b, Activation::Relu, &mut y));
+            // The Nature CNN's and the encoder's first layer read channels-first observations,
+            // the others channels-last activations; the last one writes channels-first.
+            let first = name.ends_with("conv1") || name.ends_with("enc1");
+            let last = name.ends_with("conv3") || name.ends_with("enc4");
+            let xl = if first {
+                ImageLayout::ChannelsFirst
+            } else {
+                ImageLayout::ChannelsLast
+            };
+            let yl = if last {
+                ImageLayout::ChannelsFirst
+            } else {
+                ImageLayout::ChannelsLast
+            };
+            let f = time(|| conv2d_forward(&g, &x, xl, &w, &b, Activation::Relu, &mut y, yl));
             let mut dx = vec![0f32; x.len()];
             let mut dw = vec![0f32; w.len()];
             let mut db = vec![0f32; o];
-            let bd = time(|| conv2d_backward(&g, &x, &w, &y, Some(&mut dx), &mut dw, &mut db));
-            let bn = time(|| conv2d_backward(&g, &x, &w, &y, None, &mut dw, &mut db));
+            let bd =
+                time(|| conv2d_backward(&g, &x, xl, &w, &y, yl, Some(&mut dx), &mut dw, &mut db));
+            let bn = time(|| conv2d_backward(&g, &x, xl, &w, &y, yl, None, &mut dw, &mut db));
             println!("{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})  bwd-dx {bn:7.2} ({:5.1})", flops / f / 1e6, 2.0 * flops / bd / 1e6, flops / bn / 1e6);
             total += f + bd;
         } else {

@@ -3,8 +3,10 @@
 mod common;
 
 use common::{max_rel_err, naive_conv2d, naive_conv_transpose2d, random, rng};
-use rlrt_nn::kernels::conv::{conv2d_forward, conv_transpose2d_forward};
+use rlrt_nn::kernels::conv::{conv2d_backward, conv2d_forward};
+use rlrt_nn::kernels::conv_transpose::conv_transpose2d_forward;
 use rlrt_nn::kernels::im2col::ConvGeometry;
+use rlrt_nn::kernels::layout::{transpose_images, ImageLayout};
 use rlrt_nn::kernels::linear::linear_forward;
 use rlrt_nn::Activation;
 
@@ -23,23 +25,122 @@ const GEOMETRIES: &[Geometry] = &[
     (3, 9, 9, 17, 3, 1, 1, 1),
 ];
 
+/// The same images (each `channels × pixels`, channels-first) in `layout`.
+fn in_layout(x: &[f64], channels: usize, pixels: usize, layout: ImageLayout) -> Vec<f64> {
+    match layout {
+        ImageLayout::ChannelsFirst => x.to_vec(),
+        ImageLayout::ChannelsLast => {
+            let mut out = vec![0.0; x.len()];
+            transpose_images(x, channels, pixels, &mut out);
+            out
+        }
+    }
+}
+
+const LAYOUTS: [ImageLayout; 2] = [ImageLayout::ChannelsFirst, ImageLayout::ChannelsLast];
+
 #[test]
-fn conv2d_matches_direct_convolution() {
+fn conv2d_matches_direct_convolution_in_every_layout() {
     let mut r = rng(1);
     for &(c, h, w, o, k, s, p, n) in GEOMETRIES {
         let g = ConvGeometry::new(c, (h, w), k, s, p).unwrap();
         let x = random(n * c * h * w, &mut r);
         let wt = random(o * c * k * k, &mut r);
         let b = random(o, &mut r);
-        let mut y = vec![0.0; n * o * g.positions()];
-        conv2d_forward(&g, &x, &wt, &b, Activation::Identity, &mut y);
         let expected = naive_conv2d(&x, (n, c, h, w), &wt, &b, k, s, p);
-        let err = max_rel_err(&y, &expected, 1e-6);
-        assert!(
-            err < 1e-10,
-            "geometry {:?}: max rel err {err}",
-            (c, h, w, o, k, s, p, n)
-        );
+        for x_layout in LAYOUTS {
+            for y_layout in LAYOUTS {
+                let xl = in_layout(&x, c, h * w, x_layout);
+                let mut y = vec![0.0; n * o * g.positions()];
+                conv2d_forward(
+                    &g,
+                    &xl,
+                    x_layout,
+                    &wt,
+                    &b,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let expected = in_layout(&expected, o, g.positions(), y_layout);
+                let err = max_rel_err(&y, &expected, 1e-6);
+                assert!(
+                    err < 1e-10,
+                    "geometry {:?}, {x_layout:?} -> {y_layout:?}: max rel err {err}",
+                    (c, h, w, o, k, s, p, n)
+                );
+            }
+        }
+    }
+}
+
+/// The backward pass is the adjoint of the forward pass: `<conv(x; w), dy> = <x, dx>` (no bias),
+/// and `<conv(x; w'), dy> = <w', dw>` for any `w'`, in every layout, to rounding.
+#[test]
+fn conv2d_backward_is_the_adjoint_in_every_layout() {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+    let mut r = rng(4);
+    for &(c, h, w, o, k, s, p, n) in GEOMETRIES {
+        let g = ConvGeometry::new(c, (h, w), k, s, p).unwrap();
+        let zero_bias = vec![0.0; o];
+        for x_layout in LAYOUTS {
+            for y_layout in LAYOUTS {
+                let x = random(n * g.input_len(), &mut r);
+                let wt = random(o * g.patch_len(), &mut r);
+                let dy = random(n * o * g.positions(), &mut r);
+                let mut y = vec![0.0; dy.len()];
+                conv2d_forward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &wt,
+                    &zero_bias,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let (mut dx, mut dw, mut db) =
+                    (vec![0.0; x.len()], vec![0.0; wt.len()], vec![0.0; o]);
+                conv2d_backward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &wt,
+                    &dy,
+                    y_layout,
+                    Some(&mut dx),
+                    &mut dw,
+                    &mut db,
+                );
+                let geometry = (c, h, w, o, k, s, p, n, x_layout, y_layout);
+                let (lhs, rhs) = (dot(&y, &dy), dot(&x, &dx));
+                assert!(
+                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
+                    "dx of {geometry:?}: {lhs} vs {rhs}"
+                );
+                let other = random(wt.len(), &mut r);
+                conv2d_forward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &other,
+                    &zero_bias,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let (lhs, rhs) = (dot(&y, &dy), dot(&other, &dw));
+                assert!(
+                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
+                    "dw of {geometry:?}: {lhs} vs {rhs}"
+                );
+                let ones = vec![1.0; y.len()];
+                assert!(
+                    (db.iter().sum::<f64>() - dot(&ones, &dy)).abs() < 1e-9,
+                    "db of {geometry:?}"
+                );
+            }
+        }
     }
 }
 

@@ -1,211 +1,121 @@
-//! Batched 2-D convolution and transposed convolution (im2col/col2im + gemm), forward and backward.
+//! Batched 2-D convolution (im2row + gemm), forward and backward.
 //!
-//! The batch is split into one contiguous range of images per worker thread; each thread walks its
-//! range in chunks of images whose patch matrices, side by side, have at least [`CHUNK_COLUMNS`]
-//! columns: layers with many output positions go image by image, straight into their output,
-//! and small ones (down to one position per image in the VAE decoder) still get a product wide
-//! enough to be efficient. Weight and bias gradients are summed per thread and then added in
-//! thread order.
+//! The patches of the batch are the rows of one tall matrix ([`im2row`]): row `r` is output
+//! position `r mod positions` of image `r / positions`. The forward pass is then `Y = P · W'ᵀ`, a
+//! channels-last output (rows = positions, columns = output channels), computed in chunks of at
+//! least [`CHUNK_ROWS`] rows spread over the worker threads; a channels-first output is that
+//! result transposed per image. `W'` is the weight with its columns in the patch order
+//! ([`patch_order`]).
+//!
+//! The backward pass splits the batch by whole images (each thread owns its images' input
+//! gradient): `dW'ᵀ += Pᵀ · dY`, `db += Σ_rows dY`, and `dP = dY · W'`, summed back into the input
+//! gradient by [`row2im`]. Weight and bias gradients are summed per thread and then added in
+//! thread order, so results depend on the thread count only.
 
 use super::activation::Activation;
 use super::gemm::{matmul, Layout};
-use super::im2col::{col2im, im2col, ConvGeometry};
+use super::im2col::ConvGeometry;
+use super::im2row::{im2row, patch_order, row2im};
+use super::layout::{transpose_images, ImageLayout};
 use crate::float::Float;
 use crate::threads;
 
-/// Least width (columns) of the patch matrix one thread works on at a time: per-image products
-/// were as fast as wider ones from 64 columns on, and need no gathering or scattering copies
-/// (`examples/gemm_shapes.rs`).
-pub const CHUNK_COLUMNS: usize = 256;
+/// Least number of patch rows one thread multiplies at a time: from about 256 rows on, the
+/// products ran at full speed on every layer of the Nature CNN and the VAE, and a chunk of that
+/// size stays in L2 (`examples/gemm_t.rs`).
+pub const CHUNK_ROWS: usize = 256;
 
-fn chunk_images(positions: usize) -> usize {
-    (CHUNK_COLUMNS / positions.max(1)).max(1)
-}
-
-/// Gathers plane `row` of each image in `images` (each `rows × len`) side by side:
-/// `dst[row][j·len + i] = images[j][row·len + i]`.
-/// Images `first..first + count` of `src` (each `rows × len`) as one `rows × count·len` matrix:
-/// the images themselves for a single one, else gathered side by side into `buf`.
-fn planes_side_by_side<'a, E: Float>(
-    src: &'a [E],
-    first: usize,
-    count: usize,
-    rows: usize,
-    len: usize,
-    buf: &'a mut [E],
-) -> &'a [E] {
-    if count == 1 {
-        return &src[first * rows * len..(first + 1) * rows * len];
-    }
-    gather_planes(src, first, count, rows, len, buf);
-    &buf[..rows * count * len]
-}
-
-fn gather_planes<E: Float>(
-    src: &[E],
-    first: usize,
-    count: usize,
-    rows: usize,
-    len: usize,
-    dst: &mut [E],
-) {
-    let ld = count * len;
-    for j in 0..count {
-        let img = &src[(first + j) * rows * len..(first + j + 1) * rows * len];
-        for r in 0..rows {
-            dst[r * ld + j * len..r * ld + (j + 1) * len]
-                .copy_from_slice(&img[r * len..(r + 1) * len]);
-        }
-    }
-}
-
-/// The inverse of [`gather_planes`]: `dst[j][row·len + i] = src[row][j·len + i]`.
-/// `out = a · b` for `a` (rows × kp, row-major) and `b` (kp × count·pos, row-major), where `out`
-/// holds `count` planes of rows × pos (one per image): written straight into `out` for a single
-/// image, otherwise through `tmp` (rows × count·pos) and a scatter into the planes.
-fn matmul_planes<E: Float>(
-    (rows, kp): (usize, usize),
-    count: usize,
-    pos: usize,
-    a: &[E],
-    b: &[E],
-    tmp: &mut [E],
-    out: &mut [E],
-) {
-    let m = count * pos;
-    let dst: &mut [E] = if count == 1 { out } else { &mut *tmp };
-    matmul(
-        (rows, m, kp),
-        dst,
-        Layout::row_major(m),
-        false,
-        a,
-        Layout::row_major(kp),
-        b,
-        Layout::row_major(m),
-    );
-    if count > 1 {
-        scatter_planes(tmp, count, rows, pos, out);
-    }
-}
-
-fn scatter_planes<E: Float>(src: &[E], count: usize, rows: usize, len: usize, dst: &mut [E]) {
-    let ld = count * len;
-    for j in 0..count {
-        let img = &mut dst[j * rows * len..(j + 1) * rows * len];
-        for r in 0..rows {
-            img[r * len..(r + 1) * len]
-                .copy_from_slice(&src[r * ld + j * len..r * ld + (j + 1) * len]);
-        }
-    }
-}
-
-/// Adds each row sum of the `rows × cols` matrix `m` to `acc[row]`.
-fn add_row_sums<E: Float>(m: &[E], rows: usize, cols: usize, acc: &mut [E]) {
-    for (r, a) in acc.iter_mut().enumerate().take(rows) {
-        let mut s = E::ZERO;
-        for v in &m[r * cols..(r + 1) * cols] {
-            s += *v;
-        }
-        *a += s;
-    }
-}
-
-fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
+/// `acc += part`, element-wise.
+pub(super) fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
     acc.iter_mut().zip(part).for_each(|(a, p)| *a += *p);
+}
+
+/// The weight `w` (`O × kp`, PyTorch order) with its columns in patch order: `W'` (`O × kp`)
+/// when `transposed` is false, `W'ᵀ` (`kp × O`) when it is true.
+fn patch_ordered_weight<E: Float>(w: &[E], order: &[usize], transposed: bool) -> Vec<E> {
+    let kp = order.len();
+    let o = w.len() / kp;
+    let mut out = vec![E::ZERO; w.len()];
+    for oc in 0..o {
+        for (i, &col) in order.iter().enumerate() {
+            let at = if transposed { i * o + oc } else { oc * kp + i };
+            out[at] = w[oc * kp + col];
+        }
+    }
+    out
 }
 
 /// `y = act(conv2d(x, w) + b)` for a batch of `n` images.
 ///
-/// `x`: `n × C × H × W`; `w`: `O × C × k × k`; `b`: `O`; `y`: `n × O × out_h × out_w`.
+/// `x`: `n` images of `C × H × W` in `x_layout`; `w`: `O × C × k × k`; `b`: `O`; `y`: `n` images
+/// of `O × out_h × out_w` in `y_layout`.
+#[allow(clippy::too_many_arguments)]
 pub fn conv2d_forward<E: Float>(
     g: &ConvGeometry,
     x: &[E],
+    x_layout: ImageLayout,
     w: &[E],
     b: &[E],
     act: Activation,
     y: &mut [E],
+    y_layout: ImageLayout,
 ) {
     let (kp, pos, o) = (g.patch_len(), g.positions(), b.len());
     let n = x.len() / g.input_len();
     assert_eq!(x.len(), n * g.input_len());
     assert_eq!(w.len(), o * kp);
     assert_eq!(y.len(), n * o * pos);
-    let threads = threads::num_threads();
-    if n == 1 && threads > 1 && o >= 16 {
-        return conv2d_forward_single(g, x, w, b, act, y, threads);
-    }
-    let ranges = threads::ranges(n, threads);
-    let parts = threads::split_mut(y, &ranges, o * pos);
-    threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
-        let nb = chunk_images(pos).min(range.len());
-        let mut scratch = Vec::<E>::new();
-        let mut cols = vec![E::ZERO; kp * nb * pos];
-        let mut tmp = if nb > 1 {
-            vec![E::ZERO; o * nb * pos]
-        } else {
-            Vec::new()
-        };
-        let mut i = range.start;
-        while i < range.end {
-            let count = nb.min(range.end - i);
-            let m = count * pos;
-            for j in 0..count {
-                let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                im2col(g, img, &mut cols, m, j * pos, &mut scratch);
-            }
-            let out = &mut y[(i - range.start) * o * pos..(i - range.start + count) * o * pos];
-            matmul_planes((o, kp), count, pos, w, &cols, &mut tmp, out);
-            for (plane, &bias) in out.chunks_mut(pos).zip(b.iter().cycle()) {
-                plane.iter_mut().for_each(|v| *v += bias);
+    let wt = patch_ordered_weight(w, &patch_order(g, x_layout), true);
+    let mut channels_last = match y_layout {
+        ImageLayout::ChannelsLast => None,
+        ImageLayout::ChannelsFirst => Some(vec![E::ZERO; y.len()]),
+    };
+    let out: &mut [E] = match channels_last.as_deref_mut() {
+        Some(buf) => buf,
+        None => &mut *y,
+    };
+    let rows = n * pos;
+    let ranges = threads::ranges(rows, threads::num_threads());
+    let parts = threads::split_mut(out, &ranges, o);
+    threads::map(ranges.into_iter().zip(parts).collect(), |(range, out)| {
+        let chunk = CHUNK_ROWS.min(range.len());
+        let mut patches = vec![E::ZERO; chunk * kp];
+        for (r0, out) in range.clone().step_by(chunk).zip(out.chunks_mut(chunk * o)) {
+            let m = out.len() / o;
+            let p = &mut patches[..m * kp];
+            im2row(g, x_layout, x, r0..r0 + m, p);
+            // out (m × o) = patches (m × kp) · W'ᵀ (kp × o)
+            matmul(
+                (m, o, kp),
+                out,
+                Layout::row_major(o),
+                false,
+                p,
+                Layout::row_major(kp),
+                &wt,
+                Layout::row_major(o),
+            );
+            for row in out.chunks_exact_mut(o) {
+                row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
             }
             act.apply(out);
-            i += count;
         }
     });
+    if let Some(buf) = channels_last {
+        transpose_images(&buf, pos, o, y);
+    }
 }
 
-/// One image (acting): the patch matrix is built once, output channels are split over threads.
-fn conv2d_forward_single<E: Float>(
-    g: &ConvGeometry,
-    x: &[E],
-    w: &[E],
-    b: &[E],
-    act: Activation,
-    y: &mut [E],
-    threads: usize,
-) {
-    let (kp, pos, o) = (g.patch_len(), g.positions(), b.len());
-    let mut cols = vec![E::ZERO; kp * pos];
-    im2col(g, x, &mut cols, pos, 0, &mut Vec::new());
-    let ranges = threads::ranges(o, threads);
-    let parts = threads::split_mut(y, &ranges, pos);
-    threads::map(ranges.into_iter().zip(parts).collect(), |(range, out)| {
-        let wp = &w[range.start * kp..range.end * kp];
-        matmul(
-            (range.len(), pos, kp),
-            out,
-            Layout::row_major(pos),
-            false,
-            wp,
-            Layout::row_major(kp),
-            &cols,
-            Layout::row_major(pos),
-        );
-        for (plane, bias) in out.chunks_mut(pos).zip(&b[range]) {
-            plane.iter_mut().for_each(|v| *v += *bias);
-        }
-        act.apply(out);
-    });
-}
-
-/// Gradients of [`conv2d_forward`] (before its activation): given `dy` (`n × O × out_h × out_w`),
-/// adds `∂/∂w` into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` into `dx` when it is given.
+/// Gradients of [`conv2d_forward`] (before its activation): given `dy` (in `dy_layout`), adds
+/// `∂/∂w` into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` (in `x_layout`) into `dx` when given.
+#[allow(clippy::too_many_arguments)]
 pub fn conv2d_backward<E: Float>(
     g: &ConvGeometry,
     x: &[E],
+    x_layout: ImageLayout,
     w: &[E],
     dy: &[E],
+    dy_layout: ImageLayout,
     dx: Option<&mut [E]>,
     dw: &mut [E],
     db: &mut [E],
@@ -214,235 +124,96 @@ pub fn conv2d_backward<E: Float>(
     let n = x.len() / g.input_len();
     assert_eq!(dy.len(), n * o * pos);
     assert_eq!(dw.len(), o * kp);
-    let ranges = threads::ranges(n, threads::num_threads());
-    let dx_parts: Vec<Option<&mut [E]>> = match dx {
-        Some(dx) => {
-            assert_eq!(dx.len(), x.len());
-            threads::split_mut(dx, &ranges, g.input_len())
-                .into_iter()
-                .map(Some)
-                .collect()
+    let dy_last: Vec<E>;
+    let dy = match dy_layout {
+        ImageLayout::ChannelsLast => dy,
+        ImageLayout::ChannelsFirst => {
+            dy_last = {
+                let mut buf = vec![E::ZERO; dy.len()];
+                transpose_images(dy, o, pos, &mut buf);
+                buf
+            };
+            &dy_last
         }
-        None => ranges.iter().map(|_| None).collect(),
     };
+    let order = patch_order(g, x_layout);
+    let wp = dx.is_some().then(|| patch_ordered_weight(w, &order, false));
+    let ranges = threads::ranges(n, threads::num_threads());
+    let dx_parts = optional_parts(dx, &ranges, g.input_len());
+    let per_chunk = CHUNK_ROWS.div_ceil(pos.max(1)).max(1);
     let partials = threads::map(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
-            let nb = chunk_images(pos).min(range.len());
-            let mut scratch = Vec::<E>::new();
-            let mut pdw = vec![E::ZERO; o * kp];
+            let mut pdwt = vec![E::ZERO; kp * o];
             let mut pdb = vec![E::ZERO; o];
-            let mut cols = vec![E::ZERO; kp * nb * pos];
-            let mut dyc = if nb > 1 {
-                vec![E::ZERO; o * nb * pos]
-            } else {
-                Vec::new()
-            };
-            let mut dcols = if dx.is_some() {
-                vec![E::ZERO; kp * nb * pos]
-            } else {
-                Vec::new()
-            };
-            let mut i = range.start;
-            while i < range.end {
-                let count = nb.min(range.end - i);
+            let mut patches = vec![E::ZERO; per_chunk.min(range.len()) * pos * kp];
+            let first = range.start;
+            for i0 in range.clone().step_by(per_chunk) {
+                let count = per_chunk.min(range.end - i0);
                 let m = count * pos;
-                for j in 0..count {
-                    let img = &x[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                    im2col(g, img, &mut cols, m, j * pos, &mut scratch);
-                }
-                let dyc = planes_side_by_side(dy, i, count, o, pos, &mut dyc);
-                // dwᵀ (kp × o) += cols (kp × m) · dycᵀ (m × o)
+                let p = &mut patches[..m * kp];
+                im2row(g, x_layout, x, i0 * pos..i0 * pos + m, p);
+                let dyc = &dy[i0 * pos * o..(i0 * pos + m) * o];
+                // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
                 matmul(
                     (kp, o, m),
-                    &mut pdw,
-                    Layout::col_major(kp),
+                    &mut pdwt,
+                    Layout::row_major(o),
                     true,
-                    &cols,
-                    Layout::row_major(m),
+                    p,
+                    Layout::col_major(kp),
                     dyc,
-                    Layout::col_major(m),
+                    Layout::row_major(o),
                 );
-                add_row_sums(dyc, o, m, &mut pdb);
-                if let Some(dx) = dx.as_deref_mut() {
-                    // dcols (kp × m) = wᵀ (kp × o) · dyc (o × m)
+                for row in dyc.chunks_exact(o) {
+                    add_into(&mut pdb, row);
+                }
+                if let (Some(dx), Some(wp)) = (dx.as_deref_mut(), wp.as_deref()) {
+                    // dP (m × kp) = dY (m × o) · W' (o × kp), reusing the patch buffer
                     matmul(
-                        (kp, m, o),
-                        &mut dcols,
-                        Layout::row_major(m),
+                        (m, kp, o),
+                        p,
+                        Layout::row_major(kp),
                         false,
-                        w,
-                        Layout::col_major(kp),
                         dyc,
-                        Layout::row_major(m),
+                        Layout::row_major(o),
+                        wp,
+                        Layout::row_major(kp),
                     );
                     for j in 0..count {
-                        let k0 = (i - range.start + j) * g.input_len();
-                        let img = &mut dx[k0..k0 + g.input_len()];
-                        col2im(g, &dcols, m, j * pos, img, &mut scratch);
+                        let k0 = (i0 - first + j) * g.input_len();
+                        let rows = &p[j * pos * kp..(j + 1) * pos * kp];
+                        row2im(g, x_layout, rows, &mut dx[k0..k0 + g.input_len()]);
                     }
                 }
-                i += count;
             }
-            (pdw, pdb)
+            (pdwt, pdb)
         },
     );
-    for (pdw, pdb) in partials {
-        add_into(dw, &pdw);
+    for (pdwt, pdb) in partials {
+        for (i, &col) in order.iter().enumerate() {
+            for oc in 0..o {
+                dw[oc * kp + col] += pdwt[i * o + oc];
+            }
+        }
         add_into(db, &pdb);
     }
 }
 
-/// `y = act(conv_transpose2d(x, w) + b)` for a batch of images.
-///
-/// `g` is the geometry of the *adjoint* convolution, the one from the output back to the input:
-/// `g.channels × g.height × g.width` is the output image (`O × H' × W'`), `g.out_h × g.out_w` the
-/// input's spatial size. `x`: `n × I × g.out_h × g.out_w`; `w`: `I × O × k × k`; `b`: `O`.
-pub fn conv_transpose2d_forward<E: Float>(
-    g: &ConvGeometry,
-    x: &[E],
-    w: &[E],
-    b: &[E],
-    act: Activation,
-    y: &mut [E],
-) {
-    let (kp, pos, o) = (g.patch_len(), g.positions(), g.channels);
-    assert_eq!(b.len(), o);
-    let ci = w.len() / kp;
-    assert_eq!(w.len(), ci * kp);
-    let n = x.len() / (ci * pos);
-    assert_eq!(x.len(), n * ci * pos);
-    assert_eq!(y.len(), n * g.input_len());
-    let ranges = threads::ranges(n, threads::num_threads());
-    let parts = threads::split_mut(y, &ranges, g.input_len());
-    threads::map(ranges.into_iter().zip(parts).collect(), |(range, y)| {
-        let nb = chunk_images(pos).min(range.len());
-        let mut scratch = Vec::<E>::new();
-        let mut cols = vec![E::ZERO; kp * nb * pos];
-        let mut xc = if nb > 1 {
-            vec![E::ZERO; ci * nb * pos]
-        } else {
-            Vec::new()
-        };
-        let mut i = range.start;
-        while i < range.end {
-            let count = nb.min(range.end - i);
-            let m = count * pos;
-            let xc = planes_side_by_side(x, i, count, ci, pos, &mut xc);
-            // cols (kp × m) = wᵀ (kp × ci) · xc (ci × m)
-            matmul(
-                (kp, m, ci),
-                &mut cols,
-                Layout::row_major(m),
-                false,
-                w,
-                Layout::col_major(kp),
-                xc,
-                Layout::row_major(m),
-            );
-            for j in 0..count {
-                let k0 = (i - range.start + j) * g.input_len();
-                let img = &mut y[k0..k0 + g.input_len()];
-                col2im(g, &cols, m, j * pos, img, &mut scratch);
-                let plane = g.height * g.width;
-                for (c, bias) in b.iter().enumerate() {
-                    img[c * plane..(c + 1) * plane]
-                        .iter_mut()
-                        .for_each(|v| *v += *bias);
-                }
-                act.apply(img);
-            }
-            i += count;
-        }
-    });
-}
-
-/// Gradients of [`conv_transpose2d_forward`] (before its activation): given `dy`, adds `∂/∂w`
-/// into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` into `dx` when it is given.
-pub fn conv_transpose2d_backward<E: Float>(
-    g: &ConvGeometry,
-    x: &[E],
-    w: &[E],
-    dy: &[E],
-    dx: Option<&mut [E]>,
-    dw: &mut [E],
-    db: &mut [E],
-) {
-    let (kp, pos, o) = (g.patch_len(), g.positions(), g.channels);
-    let ci = w.len() / kp;
-    let n = x.len() / (ci * pos);
-    assert_eq!(dy.len(), n * g.input_len());
-    assert_eq!(dw.len(), w.len());
-    let ranges = threads::ranges(n, threads::num_threads());
-    let dx_parts: Vec<Option<&mut [E]>> = match dx {
+/// `dx` split into one part per range of images (`unit` elements each), or no parts at all.
+pub(super) fn optional_parts<'a, E>(
+    dx: Option<&'a mut [E]>,
+    ranges: &[std::ops::Range<usize>],
+    unit: usize,
+) -> Vec<Option<&'a mut [E]>> {
+    match dx {
         Some(dx) => {
-            assert_eq!(dx.len(), x.len());
-            threads::split_mut(dx, &ranges, ci * pos)
+            assert_eq!(dx.len(), ranges.last().map_or(0, |r| r.end) * unit);
+            threads::split_mut(dx, ranges, unit)
                 .into_iter()
                 .map(Some)
                 .collect()
         }
         None => ranges.iter().map(|_| None).collect(),
-    };
-    let partials = threads::map(
-        ranges.into_iter().zip(dx_parts).collect(),
-        |(range, mut dx)| {
-            let nb = chunk_images(pos).min(range.len());
-            let mut scratch = Vec::<E>::new();
-            let mut pdw = vec![E::ZERO; w.len()];
-            let mut pdb = vec![E::ZERO; o];
-            let mut dcols = vec![E::ZERO; kp * nb * pos];
-            let mut xc = if nb > 1 {
-                vec![E::ZERO; ci * nb * pos]
-            } else {
-                Vec::new()
-            };
-            let mut dxc = if nb > 1 && dx.is_some() {
-                vec![E::ZERO; ci * nb * pos]
-            } else {
-                Vec::new()
-            };
-            let plane = g.height * g.width;
-            let mut i = range.start;
-            while i < range.end {
-                let count = nb.min(range.end - i);
-                let m = count * pos;
-                for j in 0..count {
-                    let img = &dy[(i + j) * g.input_len()..(i + j + 1) * g.input_len()];
-                    im2col(g, img, &mut dcols, m, j * pos, &mut scratch);
-                    for c in 0..o {
-                        let mut s = E::ZERO;
-                        for v in &img[c * plane..(c + 1) * plane] {
-                            s += *v;
-                        }
-                        pdb[c] += s;
-                    }
-                }
-                let xc = planes_side_by_side(x, i, count, ci, pos, &mut xc);
-                // dwᵀ (kp × ci) += dcols (kp × m) · xcᵀ (m × ci)
-                matmul(
-                    (kp, ci, m),
-                    &mut pdw,
-                    Layout::col_major(kp),
-                    true,
-                    &dcols,
-                    Layout::row_major(m),
-                    xc,
-                    Layout::col_major(m),
-                );
-                if let Some(dx) = dx.as_deref_mut() {
-                    let out =
-                        &mut dx[(i - range.start) * ci * pos..(i - range.start + count) * ci * pos];
-                    // dxc (ci × m) = w (ci × kp) · dcols (kp × m)
-                    matmul_planes((ci, kp), count, pos, w, &dcols, &mut dxc, out);
-                }
-                i += count;
-            }
-            (pdw, pdb)
-        },
-    );
-    for (pdw, pdb) in partials {
-        add_into(dw, &pdw);
-        add_into(db, &pdb);
     }
 }

@@ -6,10 +6,10 @@ use rand::Rng;
 
 use crate::float::Float;
 use crate::kernels::activation::Activation;
-use crate::kernels::conv::{
-    conv2d_backward, conv2d_forward, conv_transpose2d_backward, conv_transpose2d_forward,
-};
+use crate::kernels::conv::{conv2d_backward, conv2d_forward};
+use crate::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
 use crate::kernels::im2col::ConvGeometry;
+use crate::kernels::layout::ImageLayout;
 use crate::kernels::linear::{linear_backward, linear_forward};
 use crate::param::Param;
 use crate::threads;
@@ -99,17 +99,22 @@ impl Operation {
         w[1..].iter().product()
     }
 
-    /// `y = act(op(x))` for `n` samples with the given weight and bias.
+    /// `y = act(op(x))` for `n` samples with the given weight and bias; images of a `Conv2d`
+    /// in the given (input, output) layouts, channels-first for the other operations.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward<E: Float>(
         &self,
         act: Activation,
+        (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
         b: &[E],
         x: &[E],
         y: &mut [E],
     ) {
         match *self {
-            Operation::Conv2d { geometry, .. } => conv2d_forward(&geometry, x, w, b, act, y),
+            Operation::Conv2d { geometry, .. } => {
+                conv2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
+            }
             Operation::ConvTranspose2d { geometry, .. } => {
                 conv_transpose2d_forward(&geometry, x, w, b, act, y)
             }
@@ -118,8 +123,10 @@ impl Operation {
     }
 
     /// Gradients of `op` (before the activation), see the kernels.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn backward<E: Float>(
         &self,
+        (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
         x: &[E],
         dy: &[E],
@@ -128,7 +135,9 @@ impl Operation {
         db: &mut [E],
     ) {
         match *self {
-            Operation::Conv2d { geometry, .. } => conv2d_backward(&geometry, x, w, dy, dx, dw, db),
+            Operation::Conv2d { geometry, .. } => {
+                conv2d_backward(&geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
+            }
             Operation::ConvTranspose2d { geometry, .. } => {
                 conv_transpose2d_backward(&geometry, x, w, dy, dx, dw, db)
             }
@@ -144,6 +153,9 @@ pub struct Layer<E> {
     act: Activation,
     weight: Param<E>,
     bias: Param<E>,
+    /// Layouts of the input and output images: channels-first, except between two `Conv2d`s of a
+    /// [`crate::Sequential`] (see [`crate::kernels::layout`]).
+    layouts: (ImageLayout, ImageLayout),
 }
 
 impl<E: Float> Layer<E> {
@@ -159,6 +171,7 @@ impl<E: Float> Layer<E> {
             act,
             weight,
             bias,
+            layouts: Default::default(),
         }
     }
 
@@ -199,7 +212,22 @@ impl<E: Float> Layer<E> {
             act: self.act,
             weight: self.weight.frozen_copy(),
             bias: self.bias.frozen_copy(),
+            layouts: self.layouts,
         }
+    }
+
+    /// Sets the layouts of the input and output images (only a `Conv2d` takes channels-last).
+    pub(crate) fn set_layouts(&mut self, layouts: (ImageLayout, ImageLayout)) {
+        assert!(
+            matches!(self.op, Operation::Conv2d { .. }) || layouts == Default::default(),
+            "only Conv2d takes channels-last images"
+        );
+        self.layouts = layouts;
+    }
+
+    /// The layouts of the input and output images.
+    pub(crate) fn layouts(&self) -> (ImageLayout, ImageLayout) {
+        self.layouts
     }
 
     /// Prepends `prefix.` to the parameter names.
@@ -217,8 +245,14 @@ impl<E: Float> Layer<E> {
             "input length is not a multiple of the sample size"
         );
         let mut y = vec![E::ZERO; n * self.op.out_len()];
-        self.op
-            .forward(self.act, self.weight.value(), self.bias.value(), x, &mut y);
+        self.op.forward(
+            self.act,
+            self.layouts,
+            self.weight.value(),
+            self.bias.value(),
+            x,
+            &mut y,
+        );
         y
     }
 
@@ -227,6 +261,7 @@ impl<E: Float> Layer<E> {
         BackwardHandle {
             op: self.op,
             act: self.act,
+            layouts: self.layouts,
             weight: self.weight.shared_value(),
             dw: self.weight.shared_grad(),
             db: self.bias.shared_grad(),
@@ -238,6 +273,7 @@ impl<E: Float> Layer<E> {
 pub(crate) struct BackwardHandle<E> {
     op: Operation,
     act: Activation,
+    layouts: (ImageLayout, ImageLayout),
     weight: Arc<Vec<E>>,
     dw: Arc<Mutex<Vec<E>>>,
     db: Arc<Mutex<Vec<E>>>,
@@ -257,8 +293,15 @@ impl<E: Float> BackwardHandle<E> {
         let mut dx = input_grad.then(|| vec![E::ZERO; x.len()]);
         let mut dw = self.dw.lock().unwrap_or_else(|e| e.into_inner());
         let mut db = self.db.lock().unwrap_or_else(|e| e.into_inner());
-        self.op
-            .backward(&self.weight, x, &dy, dx.as_deref_mut(), &mut dw, &mut db);
+        self.op.backward(
+            self.layouts,
+            &self.weight,
+            x,
+            &dy,
+            dx.as_deref_mut(),
+            &mut dw,
+            &mut db,
+        );
         dx
     }
 }

@@ -6,8 +6,9 @@
 use dfdx::prelude::*;
 
 use super::autograd;
-use super::layer::Layer;
+use super::layer::{Layer, Operation};
 use crate::float::Float;
+use crate::kernels::layout::ImageLayout;
 use crate::param::Param;
 
 /// Layers applied in order to batches of flat samples (`N × in_len` → `N × out_len`; images are
@@ -31,6 +32,17 @@ impl<E: Float> Sequential<E> {
                 pair[1].weight().name(),
                 b.in_len()
             );
+        }
+        let mut layers = layers;
+        // Between two convolutions, images stay channels-last (see `kernels::layout`).
+        for i in 1..layers.len() {
+            let is_conv = |l: &Layer<E>| matches!(l.operation(), Operation::Conv2d { .. });
+            if is_conv(&layers[i - 1]) && is_conv(&layers[i]) {
+                let (input, _) = layers[i - 1].layouts();
+                layers[i - 1].set_layouts((input, ImageLayout::ChannelsLast));
+                let (_, output) = layers[i].layouts();
+                layers[i].set_layouts((ImageLayout::ChannelsLast, output));
+            }
         }
         Ok(Sequential { layers })
     }
