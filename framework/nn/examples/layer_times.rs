@@ -33,7 +33,9 @@ fn v(n: usize) -> Vec<f32> {
 fn main() {
     rlrt_nn::threads::set_num_threads(std::env::var("T").map(|t| t.parse().unwrap()).unwrap_or(2))
         .unwrap();
-    let n = 128;
+    let n: usize = std::env::var("N")
+        .map(|v| v.parse().unwrap())
+        .unwrap_or(128);
     let mut total = 0.0;
     // (name, channels, hw, out, k, s, p, transposed)
     let convs = [

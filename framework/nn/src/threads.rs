@@ -62,6 +62,12 @@ pub(crate) fn ranges(n: usize, parts: usize) -> Vec<Range<usize>> {
         .collect()
 }
 
+/// Runs `f` on one of the worker threads, so that the kernels it calls split their work without
+/// waking a sleeping thread for each of them (batch-1 inference calls many small kernels).
+pub(crate) fn run<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    pool().install(f)
+}
+
 /// Runs `f` on every item, in parallel on the worker threads, and returns the results in order.
 pub(crate) fn map<I: Send, R: Send>(items: Vec<I>, f: impl Fn(I) -> R + Sync + Send) -> Vec<R> {
     if items.len() <= 1 {

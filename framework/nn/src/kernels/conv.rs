@@ -36,13 +36,27 @@ fn patch_ordered_weight<E: Float>(w: &[E], order: &[usize], transposed: bool) ->
     let kp = order.len();
     let o = w.len() / kp;
     let mut out = vec![E::ZERO; w.len()];
-    for oc in 0..o {
+    if transposed {
         for (i, &col) in order.iter().enumerate() {
-            let at = if transposed { i * o + oc } else { oc * kp + i };
-            out[at] = w[oc * kp + col];
+            for (oc, v) in out[i * o..(i + 1) * o].iter_mut().enumerate() {
+                *v = w[oc * kp + col];
+            }
+        }
+    } else {
+        for (dst, src) in out.chunks_exact_mut(kp).zip(w.chunks_exact(kp)) {
+            for (v, &col) in dst.iter_mut().zip(order) {
+                *v = src[col];
+            }
         }
     }
     out
+}
+
+/// The weight of a convolution over images in `x_layout` as [`conv2d_forward_prepared`] takes it
+/// (`W'ᵀ`, `patch_len × O`): preparing it once saves that work on every call when the weight is
+/// fixed (acting).
+pub fn conv2d_prepare_weight<E: Float>(g: &ConvGeometry, x_layout: ImageLayout, w: &[E]) -> Vec<E> {
+    patch_ordered_weight(w, &patch_order(g, x_layout), true)
 }
 
 /// `y = act(conv2d(x, w) + b)` for a batch of `n` images.
@@ -60,12 +74,36 @@ pub fn conv2d_forward<E: Float>(
     y: &mut [E],
     y_layout: ImageLayout,
 ) {
+    assert_eq!(w.len(), b.len() * g.patch_len());
+    conv2d_forward_prepared(
+        g,
+        x,
+        x_layout,
+        &conv2d_prepare_weight(g, x_layout, w),
+        b,
+        act,
+        y,
+        y_layout,
+    )
+}
+
+/// [`conv2d_forward`] with the weight from [`conv2d_prepare_weight`].
+#[allow(clippy::too_many_arguments)]
+pub fn conv2d_forward_prepared<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    x_layout: ImageLayout,
+    wt: &[E],
+    b: &[E],
+    act: Activation,
+    y: &mut [E],
+    y_layout: ImageLayout,
+) {
     let (kp, pos, o) = (g.patch_len(), g.positions(), b.len());
     let n = x.len() / g.input_len();
     assert_eq!(x.len(), n * g.input_len());
-    assert_eq!(w.len(), o * kp);
+    assert_eq!(wt.len(), o * kp);
     assert_eq!(y.len(), n * o * pos);
-    let wt = patch_ordered_weight(w, &patch_order(g, x_layout), true);
     let mut channels_last = match y_layout {
         ImageLayout::ChannelsLast => None,
         ImageLayout::ChannelsFirst => Some(vec![E::ZERO; y.len()]),
@@ -75,7 +113,10 @@ pub fn conv2d_forward<E: Float>(
         None => &mut *y,
     };
     let rows = n * pos;
-    let ranges = threads::ranges(rows, threads::num_threads());
+    // Each thread gets at least two chunks: waking a thread costs more than a smaller product
+    // (batch-1 acting).
+    let parts = threads::num_threads().min(rows / CHUNK_ROWS).max(1);
+    let ranges = threads::ranges(rows, parts);
     let parts = threads::split_mut(out, &ranges, o);
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, out)| {
         let chunk = CHUNK_ROWS.min(range.len());
@@ -92,7 +133,7 @@ pub fn conv2d_forward<E: Float>(
                 false,
                 p,
                 Layout::row_major(kp),
-                &wt,
+                wt,
                 Layout::row_major(o),
             );
             for row in out.chunks_exact_mut(o) {

@@ -6,7 +6,9 @@ use rand::Rng;
 
 use crate::float::Float;
 use crate::kernels::activation::Activation;
-use crate::kernels::conv::{conv2d_backward, conv2d_forward};
+use crate::kernels::conv::{
+    conv2d_backward, conv2d_forward, conv2d_forward_prepared, conv2d_prepare_weight,
+};
 use crate::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
 use crate::kernels::im2col::ConvGeometry;
 use crate::kernels::layout::ImageLayout;
@@ -99,26 +101,42 @@ impl Operation {
         w[1..].iter().product()
     }
 
-    /// `y = act(op(x))` for `n` samples with the given weight and bias; images of a `Conv2d`
-    /// in the given (input, output) layouts, channels-first for the other operations.
+    /// `y = act(op(x))` for `n` samples with the given weight (or the same prepared for the
+    /// kernel, see [`Operation::prepare_weight`]) and bias; images of a `Conv2d` in the given
+    /// (input, output) layouts, channels-first for the other operations.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward<E: Float>(
         &self,
         act: Activation,
         (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
+        prepared: Option<&[E]>,
         b: &[E],
         x: &[E],
         y: &mut [E],
     ) {
-        match *self {
-            Operation::Conv2d { geometry, .. } => {
+        match (*self, prepared) {
+            (Operation::Conv2d { geometry, .. }, Some(wt)) => {
+                conv2d_forward_prepared(&geometry, x, x_layout, wt, b, act, y, y_layout)
+            }
+            (Operation::Conv2d { geometry, .. }, None) => {
                 conv2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
             }
-            Operation::ConvTranspose2d { geometry, .. } => {
+            (Operation::ConvTranspose2d { geometry, .. }, _) => {
                 conv_transpose2d_forward(&geometry, x, w, b, act, y)
             }
-            Operation::Linear { .. } => linear_forward(x, w, b, act, y),
+            (Operation::Linear { .. }, _) => linear_forward(x, w, b, act, y),
+        }
+    }
+
+    /// The weight rearranged once for [`Operation::forward`], for operations whose kernel
+    /// rearranges it on every call (`Conv2d`); `None` for the others.
+    fn prepare_weight<E: Float>(&self, x_layout: ImageLayout, w: &[E]) -> Option<Vec<E>> {
+        match *self {
+            Operation::Conv2d { geometry, .. } => {
+                Some(conv2d_prepare_weight(&geometry, x_layout, w))
+            }
+            _ => None,
         }
     }
 
@@ -156,6 +174,8 @@ pub struct Layer<E> {
     /// Layouts of the input and output images: channels-first, except between two `Conv2d`s of a
     /// [`crate::Sequential`] (see [`crate::kernels::layout`]).
     layouts: (ImageLayout, ImageLayout),
+    /// The weight as the kernel takes it, in frozen copies only (their weight never changes).
+    prepared: Option<Arc<Vec<E>>>,
 }
 
 impl<E: Float> Layer<E> {
@@ -172,6 +192,7 @@ impl<E: Float> Layer<E> {
             weight,
             bias,
             layouts: Default::default(),
+            prepared: None,
         }
     }
 
@@ -202,6 +223,7 @@ impl<E: Float> Layer<E> {
 
     /// Mutable `weight` and `bias`.
     pub fn params_mut(&mut self) -> [&mut Param<E>; 2] {
+        self.prepared = None;
         [&mut self.weight, &mut self.bias]
     }
 
@@ -213,6 +235,10 @@ impl<E: Float> Layer<E> {
             weight: self.weight.frozen_copy(),
             bias: self.bias.frozen_copy(),
             layouts: self.layouts,
+            prepared: self
+                .op
+                .prepare_weight(self.layouts.0, self.weight.value())
+                .map(Arc::new),
         }
     }
 
@@ -223,6 +249,7 @@ impl<E: Float> Layer<E> {
             "only Conv2d takes channels-last images"
         );
         self.layouts = layouts;
+        self.prepared = None;
     }
 
     /// The layouts of the input and output images.
@@ -249,6 +276,7 @@ impl<E: Float> Layer<E> {
             self.act,
             self.layouts,
             self.weight.value(),
+            self.prepared.as_deref().map(|w| w.as_slice()),
             self.bias.value(),
             x,
             &mut y,

@@ -10,6 +10,7 @@ use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::layout::ImageLayout;
 use crate::param::Param;
+use crate::threads;
 
 /// Layers applied in order to batches of flat samples (`N × in_len` → `N × out_len`; images are
 /// row-major `C × H × W` inside a sample).
@@ -94,11 +95,13 @@ impl<E: Float> Sequential<E> {
 
     /// The output for a batch of samples on plain buffers (no autograd, no weight copies).
     pub fn predict(&self, x: &[E]) -> Vec<E> {
-        let mut h = self.layers[0].forward_buf(x);
-        for layer in &self.layers[1..] {
-            h = layer.forward_buf(&h);
-        }
-        h
+        threads::run(|| {
+            let mut h = self.layers[0].forward_buf(x);
+            for layer in &self.layers[1..] {
+                h = layer.forward_buf(&h);
+            }
+            h
+        })
     }
 
     /// The output for a batch `N × in_len` as a dfdx op: when `x` carries a tape, the backward
