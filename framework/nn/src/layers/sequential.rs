@@ -148,28 +148,33 @@ impl<E: Float> Sequential<E> {
         x: Vec<E>,
         input_grad: bool,
     ) -> (Vec<E>, impl FnOnce(Vec<E>) -> Option<Vec<E>> + 'static) {
-        let mut acts = vec![x];
-        for layer in &self.layers {
-            let y = layer.forward_buf(&acts[acts.len() - 1]);
-            acts.push(y);
-        }
+        let acts = threads::run(|| {
+            let mut acts = vec![x];
+            for layer in &self.layers {
+                let y = layer.forward_buf(&acts[acts.len() - 1]);
+                acts.push(y);
+            }
+            acts
+        });
         let out = acts[acts.len() - 1].clone();
         let handles: Vec<_> = self.layers.iter().map(|l| l.backward_handle()).collect();
         let backward = move |dy: Vec<E>| {
-            let mut dy = Some(dy);
-            for (i, handle) in handles.iter().enumerate().rev() {
-                let needs_dx = i > 0 || input_grad;
-                dy = handle.backward(
-                    &acts[i],
-                    &acts[i + 1],
-                    dy.take().expect("gradient"),
-                    needs_dx,
-                );
-                if dy.is_none() {
-                    break;
+            threads::run(move || {
+                let mut dy = Some(dy);
+                for (i, handle) in handles.iter().enumerate().rev() {
+                    let needs_dx = i > 0 || input_grad;
+                    dy = handle.backward(
+                        &acts[i],
+                        &acts[i + 1],
+                        dy.take().expect("gradient"),
+                        needs_dx,
+                    );
+                    if dy.is_none() {
+                        break;
+                    }
                 }
-            }
-            dy
+                dy
+            })
         };
         (out, backward)
     }
