@@ -6,6 +6,7 @@
 
 use super::activation::Activation;
 use super::gemm::{matmul, Layout};
+use super::layout::transpose;
 use crate::float::Float;
 use crate::threads;
 
@@ -52,18 +53,25 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
     let ranges = threads::ranges(n, threads);
     let parts = threads::split_mut(y, &ranges, out);
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, yp)| {
+        let rows = range.len();
         let xp = &x[range.start * inp..range.end * inp];
-        // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows)
+        // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows), all three row-major: with the two
+        // transpositions this ran 1.8× faster than the product on `xp` and `yp` as they lie
+        // (`examples/fc_orient.rs`, fc1 of the Nature CNN).
+        let mut xt = vec![E::ZERO; rows * inp];
+        transpose(xp, rows, inp, &mut xt);
+        let mut yt = vec![E::ZERO; out * rows];
         matmul(
-            (out, range.len(), inp),
-            yp,
-            Layout::col_major(out),
+            (out, rows, inp),
+            &mut yt,
+            Layout::row_major(rows),
             false,
             w,
             Layout::row_major(inp),
-            xp,
-            Layout::col_major(inp),
+            &xt,
+            Layout::row_major(rows),
         );
+        transpose(&yt, out, rows, yp);
         for row in yp.chunks_mut(out) {
             row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
         }
