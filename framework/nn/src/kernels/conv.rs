@@ -16,7 +16,7 @@ use super::activation::Activation;
 use super::gemm::{matmul, Layout};
 use super::im2col::ConvGeometry;
 use super::im2row::{im2row, patch_order, row2im};
-use super::layout::{transpose_images, ImageLayout};
+use super::layout::{transpose, transpose_images, ImageLayout};
 use crate::float::Float;
 use crate::threads;
 
@@ -31,25 +31,38 @@ pub(super) fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
 }
 
 /// The weight `w` (`O × kp`, PyTorch order) with its columns in patch order: `W'` (`O × kp`)
-/// when `transposed` is false, `W'ᵀ` (`kp × O`) when it is true.
+/// when `transposed` is false, `W'ᵀ` (`kp × O`) when it is true. Both passes are row by row or
+/// tiled: a column-by-column gather took milliseconds on the 256 × 2048 weight of the VAE's
+/// last encoder layer.
 fn patch_ordered_weight<E: Float>(w: &[E], order: &[usize], transposed: bool) -> Vec<E> {
     let kp = order.len();
     let o = w.len() / kp;
-    let mut out = vec![E::ZERO; w.len()];
-    if transposed {
-        for (i, &col) in order.iter().enumerate() {
-            for (oc, v) in out[i * o..(i + 1) * o].iter_mut().enumerate() {
-                *v = w[oc * kp + col];
-            }
-        }
-    } else {
-        for (dst, src) in out.chunks_exact_mut(kp).zip(w.chunks_exact(kp)) {
-            for (v, &col) in dst.iter_mut().zip(order) {
-                *v = src[col];
-            }
+    let mut ordered = vec![E::ZERO; w.len()];
+    for (dst, src) in ordered.chunks_exact_mut(kp).zip(w.chunks_exact(kp)) {
+        for (v, &col) in dst.iter_mut().zip(order) {
+            *v = src[col];
         }
     }
+    if !transposed {
+        return ordered;
+    }
+    let mut out = vec![E::ZERO; w.len()];
+    transpose(&ordered, o, kp, &mut out);
     out
+}
+
+/// Adds the weight gradient `dwt` (`dW'ᵀ`, `kp × O`, patch order) into `dw` (`O × kp`, PyTorch
+/// order): the inverse of [`patch_ordered_weight`].
+fn add_patch_ordered_gradient<E: Float>(dwt: &[E], order: &[usize], dw: &mut [E]) {
+    let kp = order.len();
+    let o = dw.len() / kp;
+    let mut rows = vec![E::ZERO; dw.len()];
+    transpose(dwt, kp, o, &mut rows);
+    for (dst, src) in dw.chunks_exact_mut(kp).zip(rows.chunks_exact(kp)) {
+        for (v, &col) in src.iter().zip(order) {
+            dst[col] += *v;
+        }
+    }
 }
 
 /// The weight of a convolution over images in `x_layout` as [`conv2d_forward_prepared`] takes it
@@ -231,14 +244,15 @@ pub fn conv2d_backward<E: Float>(
             (pdwt, pdb)
         },
     );
+    // Thread partials summed in thread order, then rearranged once.
+    let mut partials = partials.into_iter();
+    let (mut dwt, mut dbt) = partials.next().expect("at least one part");
     for (pdwt, pdb) in partials {
-        for (i, &col) in order.iter().enumerate() {
-            for oc in 0..o {
-                dw[oc * kp + col] += pdwt[i * o + oc];
-            }
-        }
-        add_into(db, &pdb);
+        add_into(&mut dwt, &pdwt);
+        add_into(&mut dbt, &pdb);
     }
+    add_patch_ordered_gradient(&dwt, &order, dw);
+    add_into(db, &dbt);
 }
 
 /// `dx` split into one part per range of images (`unit` elements each), or no parts at all.
