@@ -6,7 +6,7 @@
 use rlrt_nn::kernels::activation::Activation;
 use rlrt_nn::kernels::conv::*;
 use rlrt_nn::kernels::conv_transpose::*;
-use rlrt_nn::kernels::im2col::ConvGeometry;
+use rlrt_nn::kernels::geometry::ConvGeometry;
 use rlrt_nn::kernels::layout::ImageLayout;
 use rlrt_nn::kernels::linear::*;
 use std::time::Instant;
@@ -94,12 +94,22 @@ fn main() {
             let w = v(o * g.patch_len());
             let b = v(g.channels);
             let mut y = vec![0f32; n * g.input_len()];
-            let f = time(|| conv_transpose2d_forward(&g, &x, &w, &b, Activation::Relu, &mut y));
+            // The layouts a Sequential gives the decoder: channels-last between dec2, dec3, dec4.
+            let (cf, cl) = (ImageLayout::ChannelsFirst, ImageLayout::ChannelsLast);
+            let (xl, yl) = match name {
+                "v.dec1" => (cf, cf),
+                "v.dec2" => (cf, cl),
+                "v.dec4" => (cl, cf),
+                _ => (cl, cl),
+            };
+            let f =
+                time(|| conv_transpose2d_forward(&g, &x, xl, &w, &b, Activation::Relu, &mut y, yl));
             let mut dx = vec![0f32; x.len()];
             let mut dw = vec![0f32; w.len()];
             let mut db = vec![0f32; g.channels];
-            let bd =
-                time(|| conv_transpose2d_backward(&g, &x, &w, &y, Some(&mut dx), &mut dw, &mut db));
+            let bd = time(|| {
+                conv_transpose2d_backward(&g, &x, xl, &w, &y, yl, Some(&mut dx), &mut dw, &mut db)
+            });
             println!(
                 "{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})",
                 flops / f / 1e6,

@@ -4,8 +4,8 @@ mod common;
 
 use common::{max_rel_err, naive_conv2d, naive_conv_transpose2d, random, rng};
 use rlrt_nn::kernels::conv::{conv2d_backward, conv2d_forward};
-use rlrt_nn::kernels::conv_transpose::conv_transpose2d_forward;
-use rlrt_nn::kernels::im2col::ConvGeometry;
+use rlrt_nn::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
+use rlrt_nn::kernels::geometry::ConvGeometry;
 use rlrt_nn::kernels::layout::{transpose_images, ImageLayout};
 use rlrt_nn::kernels::linear::linear_forward;
 use rlrt_nn::Activation;
@@ -144,9 +144,10 @@ fn conv2d_backward_is_the_adjoint_in_every_layout() {
     }
 }
 
-#[test]
-fn conv_transpose2d_matches_direct_transposed_convolution() {
-    let mut r = rng(2);
+/// Transposed geometries from [`GEOMETRIES`]: the adjoint convolution's geometry, input
+/// channels, input size and batch.
+fn transposed_geometries() -> Vec<(ConvGeometry, usize, (usize, usize), usize)> {
+    let mut out = Vec::new();
     for &(o, _, _, ci, k, s, p, n) in GEOMETRIES {
         for (h, w) in [(1, 1), (5, 4), (6, 6)] {
             let (oh, ow) = ((h - 1) * s + k, (w - 1) * s + k);
@@ -155,18 +156,113 @@ fn conv_transpose2d_matches_direct_transposed_convolution() {
             }
             let g = ConvGeometry::new(o, (oh - 2 * p, ow - 2 * p), k, s, p).unwrap();
             assert_eq!((g.out_h, g.out_w), (h, w));
-            let x = random(n * ci * h * w, &mut r);
-            let wt = random(ci * o * k * k, &mut r);
-            let b = random(o, &mut r);
-            let mut y = vec![0.0; n * g.input_len()];
-            conv_transpose2d_forward(&g, &x, &wt, &b, Activation::Identity, &mut y);
-            let expected = naive_conv_transpose2d(&x, (n, ci, h, w), &wt, &b, k, s, p);
-            let err = max_rel_err(&y, &expected, 1e-6);
-            assert!(
-                err < 1e-10,
-                "transposed geometry {:?}: max rel err {err}",
-                (ci, h, w, o, k, s, p, n)
-            );
+            out.push((g, ci, (h, w), n));
+        }
+    }
+    out
+}
+
+#[test]
+fn conv_transpose2d_matches_direct_transposed_convolution_in_every_layout() {
+    let mut r = rng(2);
+    for (g, ci, (h, w), n) in transposed_geometries() {
+        let (o, k, s, p) = (g.channels, g.kernel, g.stride, g.padding);
+        let x = random(n * ci * h * w, &mut r);
+        let wt = random(ci * o * k * k, &mut r);
+        let b = random(o, &mut r);
+        let expected = naive_conv_transpose2d(&x, (n, ci, h, w), &wt, &b, k, s, p);
+        for x_layout in LAYOUTS {
+            for y_layout in LAYOUTS {
+                let xl = in_layout(&x, ci, h * w, x_layout);
+                let mut y = vec![0.0; n * g.input_len()];
+                conv_transpose2d_forward(
+                    &g,
+                    &xl,
+                    x_layout,
+                    &wt,
+                    &b,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let expected = in_layout(&expected, o, g.height * g.width, y_layout);
+                let err = max_rel_err(&y, &expected, 1e-6);
+                assert!(
+                    err < 1e-10,
+                    "transposed geometry {:?}, {x_layout:?} -> {y_layout:?}: max rel err {err}",
+                    (ci, h, w, o, k, s, p, n)
+                );
+            }
+        }
+    }
+}
+
+/// As for `Conv2d`: `<convT(x; w), dy> = <x, dx> = <w, dw>` (no bias), and `db` sums `dy`.
+#[test]
+fn conv_transpose2d_backward_is_the_adjoint_in_every_layout() {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+    let mut r = rng(5);
+    for (g, ci, (h, w), n) in transposed_geometries() {
+        let o = g.channels;
+        let zero_bias = vec![0.0; o];
+        for x_layout in LAYOUTS {
+            for y_layout in LAYOUTS {
+                let x = random(n * ci * h * w, &mut r);
+                let wt = random(ci * g.patch_len(), &mut r);
+                let dy = random(n * g.input_len(), &mut r);
+                let mut y = vec![0.0; dy.len()];
+                conv_transpose2d_forward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &wt,
+                    &zero_bias,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let (mut dx, mut dw, mut db) =
+                    (vec![0.0; x.len()], vec![0.0; wt.len()], vec![0.0; o]);
+                conv_transpose2d_backward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &wt,
+                    &dy,
+                    y_layout,
+                    Some(&mut dx),
+                    &mut dw,
+                    &mut db,
+                );
+                let geometry = (
+                    ci, h, w, o, g.kernel, g.stride, g.padding, n, x_layout, y_layout,
+                );
+                let (lhs, rhs) = (dot(&y, &dy), dot(&x, &dx));
+                assert!(
+                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
+                    "dx of {geometry:?}: {lhs} vs {rhs}"
+                );
+                let other = random(wt.len(), &mut r);
+                conv_transpose2d_forward(
+                    &g,
+                    &x,
+                    x_layout,
+                    &other,
+                    &zero_bias,
+                    Activation::Identity,
+                    &mut y,
+                    y_layout,
+                );
+                let (lhs, rhs) = (dot(&y, &dy), dot(&other, &dw));
+                assert!(
+                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
+                    "dw of {geometry:?}: {lhs} vs {rhs}"
+                );
+                assert!(
+                    (db.iter().sum::<f64>() - dy.iter().sum::<f64>()).abs() < 1e-9,
+                    "db of {geometry:?}"
+                );
+            }
         }
     }
 }

@@ -12,9 +12,11 @@
 //! gradient by [`row2im`]. Weight and bias gradients are summed per thread and then added in
 //! thread order, so results depend on the thread count only.
 
+use std::borrow::Cow;
+
 use super::activation::Activation;
 use super::gemm::{matmul, Layout};
-use super::im2col::ConvGeometry;
+use super::geometry::ConvGeometry;
 use super::im2row::{im2row, patch_order, row2im};
 use super::layout::{transpose, transpose_images, ImageLayout};
 use crate::float::Float;
@@ -30,34 +32,32 @@ pub(super) fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
     acc.iter_mut().zip(part).for_each(|(a, p)| *a += *p);
 }
 
-/// The weight `w` (`O × kp`, PyTorch order) with its columns in patch order: `W'` (`O × kp`)
-/// when `transposed` is false, `W'ᵀ` (`kp × O`) when it is true. Both passes are row by row or
-/// tiled: a column-by-column gather took milliseconds on the 256 × 2048 weight of the VAE's
-/// last encoder layer.
-fn patch_ordered_weight<E: Float>(w: &[E], order: &[usize], transposed: bool) -> Vec<E> {
+/// Layers with fewer output positions than this per image multiply the weight as it lies
+/// instead of rearranging it: their weight is large next to their work (the VAE's first decoder
+/// layer, 3.3 M weights for one position per image, spent more time transposing its weight than
+/// multiplying; `examples/layer_times.rs`).
+pub const MANY_POSITIONS: usize = 16;
+
+/// The weight `w` (`O × kp`, PyTorch order) with its columns in patch order (`W'`): `w` itself
+/// for channels-first patches.
+fn patch_ordered_weight<'a, E: Float>(w: &'a [E], order: &[usize]) -> Cow<'a, [E]> {
+    if order.iter().enumerate().all(|(i, &col)| i == col) {
+        return Cow::Borrowed(w);
+    }
     let kp = order.len();
-    let o = w.len() / kp;
     let mut ordered = vec![E::ZERO; w.len()];
     for (dst, src) in ordered.chunks_exact_mut(kp).zip(w.chunks_exact(kp)) {
         for (v, &col) in dst.iter_mut().zip(order) {
             *v = src[col];
         }
     }
-    if !transposed {
-        return ordered;
-    }
-    let mut out = vec![E::ZERO; w.len()];
-    transpose(&ordered, o, kp, &mut out);
-    out
+    Cow::Owned(ordered)
 }
 
-/// Adds the weight gradient `dwt` (`dW'ᵀ`, `kp × O`, patch order) into `dw` (`O × kp`, PyTorch
-/// order): the inverse of [`patch_ordered_weight`].
-fn add_patch_ordered_gradient<E: Float>(dwt: &[E], order: &[usize], dw: &mut [E]) {
+/// Adds the rows of `rows` (`O × kp`, patch order) into `dw` (`O × kp`, PyTorch order): the
+/// inverse of [`patch_ordered_weight`].
+fn add_patch_ordered_rows<E: Float>(rows: &[E], order: &[usize], dw: &mut [E]) {
     let kp = order.len();
-    let o = dw.len() / kp;
-    let mut rows = vec![E::ZERO; dw.len()];
-    transpose(dwt, kp, o, &mut rows);
     for (dst, src) in dw.chunks_exact_mut(kp).zip(rows.chunks_exact(kp)) {
         for (v, &col) in src.iter().zip(order) {
             dst[col] += *v;
@@ -69,7 +69,10 @@ fn add_patch_ordered_gradient<E: Float>(dwt: &[E], order: &[usize], dw: &mut [E]
 /// (`W'ᵀ`, `patch_len × O`): preparing it once saves that work on every call when the weight is
 /// fixed (acting).
 pub fn conv2d_prepare_weight<E: Float>(g: &ConvGeometry, x_layout: ImageLayout, w: &[E]) -> Vec<E> {
-    patch_ordered_weight(w, &patch_order(g, x_layout), true)
+    let wp = patch_ordered_weight(w, &patch_order(g, x_layout));
+    let mut wt = vec![E::ZERO; w.len()];
+    transpose(&wp, w.len() / g.patch_len(), g.patch_len(), &mut wt);
+    wt
 }
 
 /// `y = act(conv2d(x, w) + b)` for a batch of `n` images.
@@ -87,17 +90,34 @@ pub fn conv2d_forward<E: Float>(
     y: &mut [E],
     y_layout: ImageLayout,
 ) {
-    assert_eq!(w.len(), b.len() * g.patch_len());
-    conv2d_forward_prepared(
-        g,
-        x,
-        x_layout,
-        &conv2d_prepare_weight(g, x_layout, w),
-        b,
-        act,
-        y,
-        y_layout,
-    )
+    let (kp, o) = (g.patch_len(), b.len());
+    assert_eq!(w.len(), o * kp);
+    if g.positions() >= MANY_POSITIONS {
+        let wt = conv2d_prepare_weight(g, x_layout, w);
+        forward_rows(
+            g,
+            x,
+            x_layout,
+            (&wt, Layout::row_major(o)),
+            b,
+            act,
+            y,
+            y_layout,
+        );
+    } else {
+        // W'ᵀ as W' lies: a little slower to multiply, but no transposition of a large weight.
+        let wp = patch_ordered_weight(w, &patch_order(g, x_layout));
+        forward_rows(
+            g,
+            x,
+            x_layout,
+            (&wp, Layout::col_major(kp)),
+            b,
+            act,
+            y,
+            y_layout,
+        );
+    }
 }
 
 /// [`conv2d_forward`] with the weight from [`conv2d_prepare_weight`].
@@ -107,6 +127,32 @@ pub fn conv2d_forward_prepared<E: Float>(
     x: &[E],
     x_layout: ImageLayout,
     wt: &[E],
+    b: &[E],
+    act: Activation,
+    y: &mut [E],
+    y_layout: ImageLayout,
+) {
+    let o = b.len();
+    forward_rows(
+        g,
+        x,
+        x_layout,
+        (wt, Layout::row_major(o)),
+        b,
+        act,
+        y,
+        y_layout,
+    )
+}
+
+/// The forward pass on the patch rows of `x`: `out = patches · W'ᵀ`, with `W'ᵀ` (`kp × O`) given
+/// as a slice and its layout.
+#[allow(clippy::too_many_arguments)]
+fn forward_rows<E: Float>(
+    g: &ConvGeometry,
+    x: &[E],
+    x_layout: ImageLayout,
+    (wt, wt_layout): (&[E], Layout),
     b: &[E],
     act: Activation,
     y: &mut [E],
@@ -147,7 +193,7 @@ pub fn conv2d_forward_prepared<E: Float>(
                 p,
                 Layout::row_major(kp),
                 wt,
-                Layout::row_major(o),
+                wt_layout,
             );
             for row in out.chunks_exact_mut(o) {
                 row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
@@ -174,31 +220,74 @@ pub fn conv2d_backward<E: Float>(
     dw: &mut [E],
     db: &mut [E],
 ) {
-    let (kp, pos, o) = (g.patch_len(), g.positions(), db.len());
+    let o = db.len();
     let n = x.len() / g.input_len();
-    assert_eq!(dy.len(), n * o * pos);
-    assert_eq!(dw.len(), o * kp);
-    let dy_last: Vec<E>;
-    let dy = match dy_layout {
-        ImageLayout::ChannelsLast => dy,
+    assert_eq!(dy.len(), n * o * g.positions());
+    assert_eq!(dw.len(), o * g.patch_len());
+    let rows = as_rows(dy, dy_layout, o, g.positions());
+    let data = dx.map(|dx| (w, dx, x_layout));
+    let dbt = backward_rows(g, n, o, &rows, Some((x, x_layout, dw)), data);
+    add_into(db, &dbt);
+}
+
+/// Images of `channels × positions` values in `layout` as the rows of one matrix (`n·positions ×
+/// channels`): the data itself when channels-last, else a transposed copy.
+pub(super) fn as_rows<E: Float>(
+    x: &[E],
+    layout: ImageLayout,
+    channels: usize,
+    positions: usize,
+) -> std::borrow::Cow<'_, [E]> {
+    match layout {
+        ImageLayout::ChannelsLast => std::borrow::Cow::Borrowed(x),
         ImageLayout::ChannelsFirst => {
-            dy_last = {
-                let mut buf = vec![E::ZERO; dy.len()];
-                transpose_images(dy, o, pos, &mut buf);
-                buf
-            };
-            &dy_last
+            let mut rows = vec![E::ZERO; x.len()];
+            transpose_images(x, channels, positions, &mut rows);
+            std::borrow::Cow::Owned(rows)
         }
+    }
+}
+
+/// The backward pass of a convolution with `o` output channels, on its output gradient as rows
+/// `dy` (`n·positions × o`); returns the bias gradient. With `images` (the convolution's input,
+/// its layout, and the weight gradient `O × kp` in PyTorch order), adds the weight gradient; with
+/// `data` (the weight in PyTorch order, the input gradient to write, and its layout), writes the
+/// input gradient. A transposed convolution's forward pass is the second alone.
+pub(super) fn backward_rows<E: Float>(
+    g: &ConvGeometry,
+    n: usize,
+    o: usize,
+    dy: &[E],
+    images: Option<(&[E], ImageLayout, &mut [E])>,
+    data: Option<(&[E], &mut [E], ImageLayout)>,
+) -> Vec<E> {
+    let (kp, pos) = (g.patch_len(), g.positions());
+    assert_eq!(dy.len(), n * pos * o);
+    // With many positions, dW'ᵀ (kp × o) is the faster product; with few, dW' (o × kp) needs no
+    // transposition of a large weight gradient afterwards.
+    let transposed = pos >= MANY_POSITIONS;
+    let (wp, dx, dx_layout) = match data {
+        Some((w, dx, layout)) => {
+            assert_eq!(w.len(), o * kp);
+            let wp = patch_ordered_weight(w, &patch_order(g, layout));
+            (Some(wp), Some(dx), layout)
+        }
+        None => (None, None, ImageLayout::default()),
     };
-    let order = patch_order(g, x_layout);
-    let wp = dx.is_some().then(|| patch_ordered_weight(w, &order, false));
+    let (images, dw) = match images {
+        Some((x, layout, dw)) => {
+            assert_eq!(dw.len(), o * kp);
+            (Some((x, layout)), Some(dw))
+        }
+        None => (None, None),
+    };
     let ranges = threads::ranges(n, threads::num_threads());
     let dx_parts = optional_parts(dx, &ranges, g.input_len());
     let per_chunk = CHUNK_ROWS.div_ceil(pos.max(1)).max(1);
     let partials = threads::map(
         ranges.into_iter().zip(dx_parts).collect(),
         |(range, mut dx)| {
-            let mut pdwt = vec![E::ZERO; kp * o];
+            let mut pdw = vec![E::ZERO; if images.is_some() { kp * o } else { 0 }];
             let mut pdb = vec![E::ZERO; o];
             let mut patches = vec![E::ZERO; per_chunk.min(range.len()) * pos * kp];
             let first = range.start;
@@ -206,21 +295,37 @@ pub fn conv2d_backward<E: Float>(
                 let count = per_chunk.min(range.end - i0);
                 let m = count * pos;
                 let p = &mut patches[..m * kp];
-                im2row(g, x_layout, x, i0 * pos..i0 * pos + m, p);
                 let dyc = &dy[i0 * pos * o..(i0 * pos + m) * o];
-                // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
-                matmul(
-                    (kp, o, m),
-                    &mut pdwt,
-                    Layout::row_major(o),
-                    true,
-                    p,
-                    Layout::col_major(kp),
-                    dyc,
-                    Layout::row_major(o),
-                );
                 for row in dyc.chunks_exact(o) {
                     add_into(&mut pdb, row);
+                }
+                if let Some((x, x_layout)) = images {
+                    im2row(g, x_layout, x, i0 * pos..i0 * pos + m, p);
+                    if transposed {
+                        // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
+                        matmul(
+                            (kp, o, m),
+                            &mut pdw,
+                            Layout::row_major(o),
+                            true,
+                            p,
+                            Layout::col_major(kp),
+                            dyc,
+                            Layout::row_major(o),
+                        );
+                    } else {
+                        // dW' (o × kp) += dYᵀ (o × m) · patches (m × kp)
+                        matmul(
+                            (o, kp, m),
+                            &mut pdw,
+                            Layout::row_major(kp),
+                            true,
+                            dyc,
+                            Layout::col_major(o),
+                            p,
+                            Layout::row_major(kp),
+                        );
+                    }
                 }
                 if let (Some(dx), Some(wp)) = (dx.as_deref_mut(), wp.as_deref()) {
                     // dP (m × kp) = dY (m × o) · W' (o × kp), reusing the patch buffer
@@ -231,28 +336,37 @@ pub fn conv2d_backward<E: Float>(
                         false,
                         dyc,
                         Layout::row_major(o),
-                        wp,
+                        &wp[..],
                         Layout::row_major(kp),
                     );
                     for j in 0..count {
                         let k0 = (i0 - first + j) * g.input_len();
                         let rows = &p[j * pos * kp..(j + 1) * pos * kp];
-                        row2im(g, x_layout, rows, &mut dx[k0..k0 + g.input_len()]);
+                        row2im(g, dx_layout, rows, &mut dx[k0..k0 + g.input_len()]);
                     }
                 }
             }
-            (pdwt, pdb)
+            (pdw, pdb)
         },
     );
     // Thread partials summed in thread order, then rearranged once.
     let mut partials = partials.into_iter();
-    let (mut dwt, mut dbt) = partials.next().expect("at least one part");
-    for (pdwt, pdb) in partials {
-        add_into(&mut dwt, &pdwt);
-        add_into(&mut dbt, &pdb);
+    let (mut sum_w, mut sum_b) = partials.next().unwrap_or_default();
+    for (pdw, pdb) in partials {
+        add_into(&mut sum_w, &pdw);
+        add_into(&mut sum_b, &pdb);
     }
-    add_patch_ordered_gradient(&dwt, &order, dw);
-    add_into(db, &dbt);
+    if let (Some((_, layout)), Some(dw)) = (images, dw) {
+        let order = patch_order(g, layout);
+        if transposed {
+            let mut rows = vec![E::ZERO; sum_w.len()];
+            transpose(&sum_w, kp, o, &mut rows);
+            add_patch_ordered_rows(&rows, &order, dw);
+        } else {
+            add_patch_ordered_rows(&sum_w, &order, dw);
+        }
+    }
+    sum_b
 }
 
 /// `dx` split into one part per range of images (`unit` elements each), or no parts at all.

@@ -1,9 +1,8 @@
 //! Patch rows: `im2row` writes the patches of a batch of images as the rows of a matrix, one row
 //! per output position; `row2im` sums such rows back into an image (the adjoint).
 //!
-//! This is the transpose of [`super::im2col`]'s patch matrix, and what [`super::conv`]'s
-//! `Conv2d` uses: with one row per position, the rows of consecutive images stack into one
-//! matrix without any gathering, and the product `rows · Wᵀ` is a channels-last output.
+//! With one row per position, the rows of consecutive images stack into one matrix without any
+//! gathering, and the product `rows · Wᵀ` is a channels-last output ([`super::conv`]).
 //!
 //! A patch row is a sequence of *runs*, each `kernel` consecutive input pixels of one kernel row:
 //! for channels-first images, one run per `(c, ky)` of `kernel` values, in PyTorch's weight order
@@ -13,12 +12,16 @@
 
 use std::ops::Range;
 
-use super::im2col::{ConvGeometry, CHUNK};
+use super::geometry::ConvGeometry;
 use super::layout::ImageLayout;
 use crate::float::Float;
 
 /// Runs at least this long are copied with `copy_from_slice` (one `memcpy` each).
 const LONG_RUN: usize = 32;
+
+/// Elements a short run is copied in at a time (two 128-bit moves for `f32`): one call to
+/// `memcpy` per run of a few elements cost more than the copy.
+const CHUNK: usize = 8;
 
 /// For each element of a patch row of an image in `layout`, the column of PyTorch's flattened
 /// `O × C × k × k` weight it multiplies (`c·k² + ky·k + kx`).

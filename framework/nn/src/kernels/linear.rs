@@ -55,6 +55,25 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, yp)| {
         let rows = range.len();
         let xp = &x[range.start * inp..range.end * inp];
+        if inp < out {
+            // Narrow inputs: the transpositions below would cost more than they save.
+            // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows)
+            matmul(
+                (out, rows, inp),
+                yp,
+                Layout::col_major(out),
+                false,
+                w,
+                Layout::row_major(inp),
+                xp,
+                Layout::col_major(inp),
+            );
+            for row in yp.chunks_mut(out) {
+                row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
+            }
+            act.apply(yp);
+            return;
+        }
         // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows), all three row-major: with the two
         // transpositions this ran 1.8× faster than the product on `xp` and `yp` as they lie
         // (`examples/fc_orient.rs`, fc1 of the Nature CNN).

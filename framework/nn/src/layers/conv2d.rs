@@ -7,7 +7,7 @@ use super::autograd;
 use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::activation::Activation;
-use crate::kernels::im2col::ConvGeometry;
+use crate::kernels::geometry::ConvGeometry;
 
 /// Like `torch.nn.Conv2d(in_channels, out_channels, kernel, stride, padding)` on a fixed input
 /// size, with an optional fused activation. Weight `out × in × k × k`, bias `out`.

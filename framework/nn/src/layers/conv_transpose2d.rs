@@ -8,7 +8,7 @@ use super::autograd;
 use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::activation::Activation;
-use crate::kernels::im2col::ConvGeometry;
+use crate::kernels::geometry::ConvGeometry;
 
 /// Like `torch.nn.ConvTranspose2d(in_channels, out_channels, kernel, stride, padding)` on a
 /// fixed input size (no output padding, no dilation): output size `(H − 1)·stride − 2·padding +

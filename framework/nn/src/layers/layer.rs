@@ -7,10 +7,12 @@ use rand::Rng;
 use crate::float::Float;
 use crate::kernels::activation::Activation;
 use crate::kernels::conv::{
-    conv2d_backward, conv2d_forward, conv2d_forward_prepared, conv2d_prepare_weight,
+    conv2d_backward, conv2d_forward, conv2d_forward_prepared, conv2d_prepare_weight, MANY_POSITIONS,
 };
-use crate::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
-use crate::kernels::im2col::ConvGeometry;
+use crate::kernels::conv_transpose::{
+    conv_transpose2d_backward, conv_transpose2d_forward, CHANNELS_LAST_FROM,
+};
+use crate::kernels::geometry::ConvGeometry;
 use crate::kernels::layout::ImageLayout;
 use crate::kernels::linear::{linear_backward, linear_forward};
 use crate::param::Param;
@@ -102,8 +104,8 @@ impl Operation {
     }
 
     /// `y = act(op(x))` for `n` samples with the given weight (or the same prepared for the
-    /// kernel, see [`Operation::prepare_weight`]) and bias; images of a `Conv2d` in the given
-    /// (input, output) layouts, channels-first for the other operations.
+    /// kernel, see [`Operation::prepare_weight`]) and bias; images of a convolution in the given
+    /// (input, output) layouts (a `Linear` ignores them).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward<E: Float>(
         &self,
@@ -123,9 +125,29 @@ impl Operation {
                 conv2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
             }
             (Operation::ConvTranspose2d { geometry, .. }, _) => {
-                conv_transpose2d_forward(&geometry, x, w, b, act, y)
+                conv_transpose2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
             }
             (Operation::Linear { .. }, _) => linear_forward(x, w, b, act, y),
+        }
+    }
+
+    /// Whether the operation works on images (a convolution or a transposed one), which may be
+    /// channels-last between two such layers.
+    pub(crate) fn takes_images(&self) -> bool {
+        !matches!(self, Operation::Linear { .. })
+    }
+
+    /// Whether this layer's output images may be channels-last: always for a `Conv2d`; for a
+    /// `ConvTranspose2d` only from [`CHANNELS_LAST_FROM`] input positions on (its weight is
+    /// rearranged for channels-last output, which on a layer with few positions costs more than
+    /// it saves).
+    pub(crate) fn channels_last_pays(&self) -> bool {
+        match *self {
+            Operation::Conv2d { .. } => true,
+            Operation::ConvTranspose2d { geometry, .. } => {
+                geometry.positions() >= CHANNELS_LAST_FROM
+            }
+            Operation::Linear { .. } => false,
         }
     }
 
@@ -133,7 +155,9 @@ impl Operation {
     /// rearranges it on every call (`Conv2d`); `None` for the others.
     fn prepare_weight<E: Float>(&self, x_layout: ImageLayout, w: &[E]) -> Option<Vec<E>> {
         match *self {
-            Operation::Conv2d { geometry, .. } => {
+            // With few positions the kernel uses the weight as it lies (`MANY_POSITIONS`): the
+            // same products, so a frozen copy computes exactly what its source does.
+            Operation::Conv2d { geometry, .. } if geometry.positions() >= MANY_POSITIONS => {
                 Some(conv2d_prepare_weight(&geometry, x_layout, w))
             }
             _ => None,
@@ -157,7 +181,7 @@ impl Operation {
                 conv2d_backward(&geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
             }
             Operation::ConvTranspose2d { geometry, .. } => {
-                conv_transpose2d_backward(&geometry, x, w, dy, dx, dw, db)
+                conv_transpose2d_backward(&geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
             }
             Operation::Linear { .. } => linear_backward(x, w, dy, dx, dw, db),
         }
@@ -242,11 +266,11 @@ impl<E: Float> Layer<E> {
         }
     }
 
-    /// Sets the layouts of the input and output images (only a `Conv2d` takes channels-last).
+    /// Sets the layouts of the input and output images (only convolutions take channels-last).
     pub(crate) fn set_layouts(&mut self, layouts: (ImageLayout, ImageLayout)) {
         assert!(
-            matches!(self.op, Operation::Conv2d { .. }) || layouts == Default::default(),
-            "only Conv2d takes channels-last images"
+            self.op.takes_images() || layouts == Default::default(),
+            "only convolutions take channels-last images"
         );
         self.layouts = layouts;
         self.prepared = None;

@@ -6,7 +6,7 @@
 use dfdx::prelude::*;
 
 use super::autograd;
-use super::layer::{Layer, Operation};
+use super::layer::Layer;
 use crate::float::Float;
 use crate::kernels::layout::ImageLayout;
 use crate::param::Param;
@@ -35,10 +35,10 @@ impl<E: Float> Sequential<E> {
             );
         }
         let mut layers = layers;
-        // Between two convolutions, images stay channels-last (see `kernels::layout`).
+        // Between two (transposed) convolutions, images stay channels-last (`kernels::layout`).
         for i in 1..layers.len() {
-            let is_conv = |l: &Layer<E>| matches!(l.operation(), Operation::Conv2d { .. });
-            if is_conv(&layers[i - 1]) && is_conv(&layers[i]) {
+            let (a, b) = (layers[i - 1].operation(), layers[i].operation());
+            if a.takes_images() && b.takes_images() && a.channels_last_pays() {
                 let (input, _) = layers[i - 1].layouts();
                 layers[i - 1].set_layouts((input, ImageLayout::ChannelsLast));
                 let (_, output) = layers[i].layouts();
