@@ -336,7 +336,7 @@ pub(super) fn backward_rows<E: Float>(
                         false,
                         dyc,
                         Layout::row_major(o),
-                        &wp[..],
+                        wp,
                         Layout::row_major(kp),
                     );
                     for j in 0..count {
