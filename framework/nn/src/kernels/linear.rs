@@ -10,6 +10,10 @@ use super::layout::transpose;
 use crate::float::Float;
 use crate::threads;
 
+/// Weights of at least this many elements (and no more outputs than inputs) are multiplied
+/// between two transpositions, the faster orientation for them (`examples/fc_orient.rs`).
+const TRANSPOSED_FROM: usize = 1 << 20;
+
 /// Batches up to this size are computed by splitting output features over the threads.
 const SPLIT_FEATURES_BELOW: usize = 4;
 
@@ -55,8 +59,10 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, yp)| {
         let rows = range.len();
         let xp = &x[range.start * inp..range.end * inp];
-        if inp < out {
-            // Narrow inputs: the transpositions below would cost more than they save.
+        if inp < out || inp * out < TRANSPOSED_FROM {
+            // Narrow inputs or small weights: the transpositions below would cost more than they
+            // save. (This is also the orientation of the batch-1 path, so small networks give
+            // the same values one observation at a time as in a batch.)
             // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows)
             matmul(
                 (out, rows, inp),
