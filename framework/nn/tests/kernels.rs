@@ -74,6 +74,59 @@ fn conv2d_matches_direct_convolution_in_every_layout() {
     }
 }
 
+/// The networks' first layers in `f32` (the training precision) against the `f64` direct
+/// convolution of the same values, in both output layouts.
+#[test]
+fn first_layer_convolutions_match_in_f32() {
+    let mut r = rng(6);
+    for (c, hw, k, s, n) in [
+        (4, 96, 8, 4, 2),
+        (3, 64, 4, 2, 2),
+        (2, 20, 8, 4, 3),
+        (1, 13, 4, 1, 2),
+    ] {
+        let g = ConvGeometry::new(c, (hw, hw), k, s, 0).unwrap();
+        let x = random(n * g.input_len(), &mut r);
+        let wt = random(32 * g.patch_len(), &mut r);
+        let b = random(32, &mut r);
+        let f32s = |v: &[f64]| v.iter().map(|v| *v as f32).collect::<Vec<f32>>();
+        let (x32, w32, b32) = (f32s(&x), f32s(&wt), f32s(&b));
+        let exact: Vec<f64> = x32.iter().map(|v| *v as f64).collect();
+        let w_exact: Vec<f64> = w32.iter().map(|v| *v as f64).collect();
+        let b_exact: Vec<f64> = b32.iter().map(|v| *v as f64).collect();
+        let expected = naive_conv2d(&exact, (n, c, hw, hw), &w_exact, &b_exact, k, s, 0);
+        for y_layout in LAYOUTS {
+            let mut y = vec![0f32; n * 32 * g.positions()];
+            let cf = ImageLayout::ChannelsFirst;
+            conv2d_forward(
+                &g,
+                &x32,
+                cf,
+                &w32,
+                &b32,
+                Activation::Identity,
+                &mut y,
+                y_layout,
+            );
+            let y64: Vec<f64> = y.iter().map(|v| *v as f64).collect();
+            let expected = in_layout(&expected, 32, g.positions(), y_layout);
+            // f32 rounding of sums of `patch_len` products of values in (-1, 1): well under
+            // 1e-5 of √patch_len, the size of such a sum; a wrong weight or input is of order 1.
+            let err = y64
+                .iter()
+                .zip(&expected)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let bound = 1e-5 * (g.patch_len() as f64).sqrt();
+            assert!(
+                err < bound,
+                "{:?} -> {y_layout:?}: max abs err {err} (bound {bound})",
+                (c, hw, k, s, n)
+            );
+        }
+    }
+}
+
 /// The backward pass is the adjoint of the forward pass: `<conv(x; w), dy> = <x, dx>` (no bias),
 /// and `<conv(x; w'), dy> = <w', dw>` for any `w'`, in every layout, to rounding.
 #[test]
