@@ -1,9 +1,9 @@
 //! rlrt's neural networks on stable dfdx 0.13: own `Conv2d`, `ConvTranspose2d` and `Linear`
-//! (im2col/col2im + gemm 0.19 with AVX-512) as custom dfdx ops, the networks the LPSA paper needs,
+//! (patch rows + gemm 0.19 with AVX-512) as custom dfdx ops, the networks the LPSA paper needs,
 //! an Adam whose state can be saved, and safetensors checkpoints with PyTorch names and layouts.
 //!
 //! Layers:
-//! - [`kernels`]: plain-buffer compute (im2col, gemm, convolution, linear), no autograd.
+//! - [`kernels`]: plain-buffer compute (patch rows, gemm, convolution, linear), no autograd.
 //! - [`layers`]: [`Conv2d`], [`ConvTranspose2d`], [`Linear`], [`Sequential`] as dfdx ops.
 //! - [`nets`]: [`QNetwork`] (Nature CNN or MLP) and [`Vae`] (World Models).
 //! - [`optim`]: [`Adam`], gradient-norm clipping; [`dqn`]: the DQN update; [`checkpoint`].

@@ -1,4 +1,4 @@
-//! The im2col + gemm kernels against direct convolutions, for several geometries.
+//! The convolution kernels against direct convolutions, for several geometries and every layout.
 
 mod common;
 
