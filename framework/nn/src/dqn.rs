@@ -205,10 +205,15 @@ impl DqnLearner {
         let cfg = self.cfg;
         self.adam.cfg = cfg.adam;
 
-        let target_next = self.target.q_values(&batch.next_obs);
-        let online_next = cfg
-            .double_dqn
-            .then(|| self.online.q_values(&batch.next_obs));
+        self.online.zero_grad();
+        // The target network's pass on s' runs beside the online network's on s.
+        let (online, target) = (&self.online, &self.target);
+        let next_obs = &batch.next_obs;
+        let (q, (target_next, online_next)) =
+            online.net().forward_data_alongside(batch.obs, || {
+                let online_next = cfg.double_dqn.then(|| online.q_values(next_obs));
+                (target.q_values(next_obs), online_next)
+            });
         let targets = td_targets(
             &target_next,
             online_next.as_deref(),
@@ -218,8 +223,6 @@ impl DqnLearner {
             cfg.gamma,
         );
 
-        self.online.zero_grad();
-        let q = self.online.net().forward_data(batch.obs);
         let q_values = q.as_vec();
         let mean_q = (0..n)
             .map(|i| q_values[i * n_actions + batch.actions[i]] as f64)

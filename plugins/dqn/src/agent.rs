@@ -227,15 +227,20 @@ impl DqnAgent {
         let (n, a) = (c.batch_size, self.n_actions);
         let batch = self.replay.sample(n, &mut self.rng);
 
+        // Q(s, ·) on the online network's tape, and beside it (sharing the worker threads) the
+        // values on s' without gradient: Q_target(s', ·), and Q_online(s', ·) for double DQN.
+        self.online.zero_grad();
+        let (online, target, next_obs) = (&self.online, &self.target, &batch.next_obs);
+        let (q, (q_next_target, q_next_online)) =
+            online.net().forward_data_alongside(batch.obs, || {
+                let q_next_online = c.double_dqn.then(|| online.q_values(next_obs));
+                (target.q_values(next_obs), q_next_online)
+            });
+        let q_next_select = q_next_online.as_ref().unwrap_or(&q_next_target);
+
         // TD targets, no gradient: y = r + γ · (1 − terminated) · Q_target(s', a*), where
         // a* = argmax_a Q_target(s', a), or argmax_a Q_online(s', a) for double DQN.
         // A truncated transition is not terminal: it bootstraps.
-        let q_next_target = self.target.q_values(&batch.next_obs);
-        let q_next_select = if c.double_dqn {
-            self.online.q_values(&batch.next_obs)
-        } else {
-            q_next_target.clone()
-        };
         let gamma = c.gamma as f32;
         let targets: Vec<f32> = (0..n)
             .map(|i| {
@@ -252,8 +257,6 @@ impl DqnAgent {
 
         // Huber loss between Q(s, a) of the actions taken and the targets; backward fills the
         // online network's gradients.
-        self.online.zero_grad();
-        let q = self.online.net().forward_data(batch.obs);
         let q_taken = q.select(self.dev.tensor_from_vec(batch.actions, (n,)));
         let mean_q = q_taken.as_vec().iter().map(|&v| v as f64).sum::<f64>() / n as f64;
         let loss = huber_loss(

@@ -141,13 +141,40 @@ impl<E: Float> Sequential<E> {
         })
     }
 
+    /// [`Sequential::forward_data`] with `other` run at the same time on the worker threads (for
+    /// DQN: the target network's forward pass beside the online one's), returning both results.
+    /// The two share the threads by work stealing instead of taking turns, which keeps both
+    /// threads busy where one layer alone does not split evenly. Results do not depend on the
+    /// interleaving.
+    pub fn forward_data_alongside<R: Send>(
+        &self,
+        x: Vec<E>,
+        other: impl FnOnce() -> R + Send,
+    ) -> (Tensor<(usize, usize), E, Cpu, OwnedTape<E, Cpu>>, R) {
+        let n = x.len() / self.in_len();
+        assert_eq!(
+            x.len(),
+            n * self.in_len(),
+            "Sequential: input length is not a multiple of in_len"
+        );
+        let ((out, backward), r) =
+            threads::run(|| rayon::join(|| self.traced_forward(x, false), other));
+        let t = autograd::leaf((n, self.out_len()), out, move |dy| {
+            backward(dy);
+        });
+        (t, r)
+    }
+
     /// Runs the layers keeping every activation; returns the output and the backward function
     /// (output gradient → input gradient, if `input_grad`).
     fn traced_forward(
         &self,
         x: Vec<E>,
         input_grad: bool,
-    ) -> (Vec<E>, impl FnOnce(Vec<E>) -> Option<Vec<E>> + 'static) {
+    ) -> (
+        Vec<E>,
+        impl FnOnce(Vec<E>) -> Option<Vec<E>> + Send + 'static,
+    ) {
         let acts = threads::run(|| {
             let mut acts = vec![x];
             for layer in &self.layers {
