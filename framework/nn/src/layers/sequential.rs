@@ -12,6 +12,9 @@ use crate::kernels::layout::ImageLayout;
 use crate::param::Param;
 use crate::threads;
 
+/// A batch of outputs (`N × features`) that starts a new dfdx tape.
+pub type TapedBatch<E> = Tensor<(usize, usize), E, Cpu, OwnedTape<E, Cpu>>;
+
 /// Layers applied in order to batches of flat samples (`N × in_len` → `N × out_len`; images are
 /// row-major `C × H × W` inside a sample).
 #[derive(Debug, Clone)]
@@ -128,7 +131,7 @@ impl<E: Float> Sequential<E> {
 
     /// The output for a batch of plain data `x` (`N · in_len` elements, moved in: no copy) as
     /// the start of a new dfdx tape; its backward pass accumulates the parameter gradients.
-    pub fn forward_data(&self, x: Vec<E>) -> Tensor<(usize, usize), E, Cpu, OwnedTape<E, Cpu>> {
+    pub fn forward_data(&self, x: Vec<E>) -> TapedBatch<E> {
         let n = x.len() / self.in_len();
         assert_eq!(
             x.len(),
@@ -150,7 +153,7 @@ impl<E: Float> Sequential<E> {
         &self,
         x: Vec<E>,
         other: impl FnOnce() -> R + Send,
-    ) -> (Tensor<(usize, usize), E, Cpu, OwnedTape<E, Cpu>>, R) {
+    ) -> (TapedBatch<E>, R) {
         let n = x.len() / self.in_len();
         assert_eq!(
             x.len(),
