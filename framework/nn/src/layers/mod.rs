@@ -19,4 +19,4 @@ pub use conv_transpose2d::ConvTranspose2d;
 pub use layer::{Layer, Operation};
 pub use linear::Linear;
 pub use reshape::{flatten, unflatten};
-pub use sequential::Sequential;
+pub use sequential::{Sequential, TapedBatch};
