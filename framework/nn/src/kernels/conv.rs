@@ -237,13 +237,13 @@ pub(super) fn as_rows<E: Float>(
     layout: ImageLayout,
     channels: usize,
     positions: usize,
-) -> std::borrow::Cow<'_, [E]> {
+) -> Cow<'_, [E]> {
     match layout {
-        ImageLayout::ChannelsLast => std::borrow::Cow::Borrowed(x),
+        ImageLayout::ChannelsLast => Cow::Borrowed(x),
         ImageLayout::ChannelsFirst => {
             let mut rows = vec![E::ZERO; x.len()];
             transpose_images(x, channels, positions, &mut rows);
-            std::borrow::Cow::Owned(rows)
+            Cow::Owned(rows)
         }
     }
 }

@@ -11,11 +11,6 @@ use super::activation::Activation;
 use super::conv::{add_into, as_rows, backward_rows, conv2d_forward, MANY_POSITIONS};
 use super::geometry::ConvGeometry;
 use super::layout::{transpose_images, ImageLayout};
-
-/// Transposed convolutions with at least this many input positions work on channels-last output
-/// images whatever their callers' layout; below it, rearranging their (large) weight for
-/// channels-last patches costs more than it saves (see [`MANY_POSITIONS`]).
-pub const CHANNELS_LAST_FROM: usize = MANY_POSITIONS;
 use crate::float::Float;
 use crate::threads;
 
@@ -44,9 +39,10 @@ pub fn conv_transpose2d_forward<E: Float>(
     assert_eq!(x.len(), n * ci * pos);
     assert_eq!(y.len(), n * g.input_len());
     let rows = as_rows(x, x_layout, ci, pos);
-    if y_layout == ImageLayout::ChannelsFirst && pos >= CHANNELS_LAST_FROM {
+    if y_layout == ImageLayout::ChannelsFirst && pos >= MANY_POSITIONS {
         // Summing patch rows into channels-last images is the faster way (runs of `k · O`
         // values instead of `k`), and transposing the result costs less than the difference.
+        // (With few positions, rearranging the large weight for that would cost more.)
         let mut last = vec![E::ZERO; y.len()];
         backward_rows(
             g,
@@ -116,7 +112,7 @@ pub fn conv_transpose2d_backward<E: Float>(
     sums.iter().for_each(|s| add_into(db, s));
     // As in the forward pass, channels-last images are the faster ones to cut into patches;
     // `dy_rows` is dy channels-last.
-    let (dy, y_layout) = if pos >= CHANNELS_LAST_FROM {
+    let (dy, y_layout) = if pos >= MANY_POSITIONS {
         (&dy_rows[..], ImageLayout::ChannelsLast)
     } else {
         (dy, y_layout)

@@ -119,25 +119,22 @@ pub fn im2row<E: Float>(
     let run_len = k * q;
     let mut img = rows.start / pos.max(1);
     let mut at = Positions::starting_at(g, rows.start % pos.max(1));
-    let padded_run = run_len.next_multiple_of(CHUNK);
     for r in 0..rows.len() {
         let xi = &x[img * len..(img + 1) * len];
         let (ix0, lo, hi) = column_span(g, at.ox);
         let iy0 = (at.oy * s) as isize - p as isize;
         let inside = lo == 0 && hi == k && iy0 >= 0 && iy0 as usize + k <= h;
-        if inside && run_len < LONG_RUN {
-            // The common case, kept tight: every run inside the image, copied in whole chunks
-            // where both buffers have room for the overshoot.
+        if inside {
+            // The common case, kept tight: every run of the patch inside the image.
             let base = iy0 as usize * w * q + ix0 as usize * q;
             for (j, &(plane, ky)) in runs.iter().enumerate() {
-                let (d0, s0) = (r * kp + j * run_len, plane + base + ky * w * q);
-                if d0 + padded_run <= out.len() && s0 + padded_run <= xi.len() {
-                    for c in (0..padded_run).step_by(CHUNK) {
-                        out[d0 + c..d0 + c + CHUNK].copy_from_slice(&xi[s0 + c..s0 + c + CHUNK]);
-                    }
-                } else {
-                    copy_run(out, d0, xi, s0, run_len);
-                }
+                copy_run(
+                    out,
+                    r * kp + j * run_len,
+                    xi,
+                    plane + base + ky * w * q,
+                    run_len,
+                );
             }
             if at.advance(g.out_h) {
                 img += 1;

@@ -74,29 +74,25 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
                 xp,
                 Layout::col_major(inp),
             );
-            for row in yp.chunks_mut(out) {
-                row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
-            }
-            act.apply(yp);
-            return;
+        } else {
+            // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows), all three row-major: with the
+            // two transpositions this ran 1.8× faster than the product on `xp` and `yp` as they
+            // lie (`examples/fc_orient.rs`, fc1 of the Nature CNN).
+            let mut xt = vec![E::ZERO; rows * inp];
+            transpose(xp, rows, inp, &mut xt);
+            let mut yt = vec![E::ZERO; out * rows];
+            matmul(
+                (out, rows, inp),
+                &mut yt,
+                Layout::row_major(rows),
+                false,
+                w,
+                Layout::row_major(inp),
+                &xt,
+                Layout::row_major(rows),
+            );
+            transpose(&yt, out, rows, yp);
         }
-        // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows), all three row-major: with the two
-        // transpositions this ran 1.8× faster than the product on `xp` and `yp` as they lie
-        // (`examples/fc_orient.rs`, fc1 of the Nature CNN).
-        let mut xt = vec![E::ZERO; rows * inp];
-        transpose(xp, rows, inp, &mut xt);
-        let mut yt = vec![E::ZERO; out * rows];
-        matmul(
-            (out, rows, inp),
-            &mut yt,
-            Layout::row_major(rows),
-            false,
-            w,
-            Layout::row_major(inp),
-            &xt,
-            Layout::row_major(rows),
-        );
-        transpose(&yt, out, rows, yp);
         for row in yp.chunks_mut(out) {
             row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
         }

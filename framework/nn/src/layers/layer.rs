@@ -9,9 +9,7 @@ use crate::kernels::activation::Activation;
 use crate::kernels::conv::{
     conv2d_backward, conv2d_forward, conv2d_forward_prepared, conv2d_prepare_weight, MANY_POSITIONS,
 };
-use crate::kernels::conv_transpose::{
-    conv_transpose2d_backward, conv_transpose2d_forward, CHANNELS_LAST_FROM,
-};
+use crate::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
 use crate::kernels::geometry::ConvGeometry;
 use crate::kernels::layout::ImageLayout;
 use crate::kernels::linear::{linear_backward, linear_forward};
@@ -138,15 +136,13 @@ impl Operation {
     }
 
     /// Whether this layer's output images may be channels-last: always for a `Conv2d`; for a
-    /// `ConvTranspose2d` only from [`CHANNELS_LAST_FROM`] input positions on (its weight is
+    /// `ConvTranspose2d` only from [`MANY_POSITIONS`] input positions on (its weight is
     /// rearranged for channels-last output, which on a layer with few positions costs more than
     /// it saves).
     pub(crate) fn channels_last_pays(&self) -> bool {
         match *self {
             Operation::Conv2d { .. } => true,
-            Operation::ConvTranspose2d { geometry, .. } => {
-                geometry.positions() >= CHANNELS_LAST_FROM
-            }
+            Operation::ConvTranspose2d { geometry, .. } => geometry.positions() >= MANY_POSITIONS,
             Operation::Linear { .. } => false,
         }
     }
@@ -195,8 +191,8 @@ pub struct Layer<E> {
     act: Activation,
     weight: Param<E>,
     bias: Param<E>,
-    /// Layouts of the input and output images: channels-first, except between two `Conv2d`s of a
-    /// [`crate::Sequential`] (see [`crate::kernels::layout`]).
+    /// Layouts of the input and output images: channels-first, except between two convolutions
+    /// of a [`crate::Sequential`] (see [`crate::kernels::layout`]).
     layouts: (ImageLayout, ImageLayout),
     /// The weight as the kernel takes it, in frozen copies only (their weight never changes).
     prepared: Option<Arc<Vec<E>>>,

@@ -18,6 +18,7 @@ pub fn grad_norm(params: &[&Param<f32>]) -> f32 {
     sum.sqrt() as f32
 }
 
+/// Scales all gradients so their global L2 norm is at most `max_norm`; returns the norm before
 /// clipping.
 pub fn clip_grad_norm(params: &[&Param<f32>], max_norm: f32) -> f32 {
     let norm = grad_norm(params);
