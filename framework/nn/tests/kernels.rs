@@ -127,71 +127,62 @@ fn first_layer_convolutions_match_in_f32() {
     }
 }
 
-/// The backward pass is the adjoint of the forward pass: `<conv(x; w), dy> = <x, dx>` (no bias),
-/// and `<conv(x; w'), dy> = <w', dw>` for any `w'`, in every layout, to rounding.
+/// Checks that `backward` is the adjoint of `forward` (with zero bias): `<f(x; w), dy> =
+/// <x, dx>`, `<f(x; w'), dy> = <w', dw>` for another weight `w'`, and that the bias gradient
+/// sums `dy`. `forward(x, w, y)`; `backward(x, w, dy, dx, dw, db)`; sizes of x, w, y and the bias.
+fn assert_adjoint(
+    what: &str,
+    (x_len, w_len, y_len, bias_len): (usize, usize, usize, usize),
+    forward: impl Fn(&[f64], &[f64], &mut [f64]),
+    backward: impl Fn(&[f64], &[f64], &[f64], &mut [f64], &mut [f64], &mut [f64]),
+    r: &mut impl rand::Rng,
+) {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-10 * a.abs().max(1.0);
+    let (x, wt, dy) = (random(x_len, r), random(w_len, r), random(y_len, r));
+    let mut y = vec![0.0; y_len];
+    forward(&x, &wt, &mut y);
+    let (mut dx, mut dw, mut db) = (vec![0.0; x_len], vec![0.0; w_len], vec![0.0; bias_len]);
+    backward(&x, &wt, &dy, &mut dx, &mut dw, &mut db);
+    let (lhs, rhs) = (dot(&y, &dy), dot(&x, &dx));
+    assert!(close(lhs, rhs), "dx of {what}: {lhs} vs {rhs}");
+    let other = random(w_len, r);
+    forward(&x, &other, &mut y);
+    let (lhs, rhs) = (dot(&y, &dy), dot(&other, &dw));
+    assert!(close(lhs, rhs), "dw of {what}: {lhs} vs {rhs}");
+    let (sum_db, sum_dy) = (db.iter().sum::<f64>(), dy.iter().sum::<f64>());
+    assert!((sum_db - sum_dy).abs() < 1e-9, "db of {what}");
+}
+
+/// The backward pass is the adjoint of the forward pass, in every layout, to rounding.
 #[test]
 fn conv2d_backward_is_the_adjoint_in_every_layout() {
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
     let mut r = rng(4);
     for &(c, h, w, o, k, s, p, n) in GEOMETRIES {
         let g = ConvGeometry::new(c, (h, w), k, s, p).unwrap();
         let zero_bias = vec![0.0; o];
         for x_layout in LAYOUTS {
             for y_layout in LAYOUTS {
-                let x = random(n * g.input_len(), &mut r);
-                let wt = random(o * g.patch_len(), &mut r);
-                let dy = random(n * o * g.positions(), &mut r);
-                let mut y = vec![0.0; dy.len()];
-                conv2d_forward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &wt,
-                    &zero_bias,
-                    Activation::Identity,
-                    &mut y,
-                    y_layout,
+                let what = format!("{:?}", (c, h, w, o, k, s, p, n, x_layout, y_layout));
+                let sizes = (
+                    n * g.input_len(),
+                    o * g.patch_len(),
+                    n * o * g.positions(),
+                    o,
                 );
-                let (mut dx, mut dw, mut db) =
-                    (vec![0.0; x.len()], vec![0.0; wt.len()], vec![0.0; o]);
-                conv2d_backward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &wt,
-                    &dy,
-                    y_layout,
-                    Some(&mut dx),
-                    &mut dw,
-                    &mut db,
-                );
-                let geometry = (c, h, w, o, k, s, p, n, x_layout, y_layout);
-                let (lhs, rhs) = (dot(&y, &dy), dot(&x, &dx));
-                assert!(
-                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
-                    "dx of {geometry:?}: {lhs} vs {rhs}"
-                );
-                let other = random(wt.len(), &mut r);
-                conv2d_forward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &other,
-                    &zero_bias,
-                    Activation::Identity,
-                    &mut y,
-                    y_layout,
-                );
-                let (lhs, rhs) = (dot(&y, &dy), dot(&other, &dw));
-                assert!(
-                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
-                    "dw of {geometry:?}: {lhs} vs {rhs}"
-                );
-                let ones = vec![1.0; y.len()];
-                assert!(
-                    (db.iter().sum::<f64>() - dot(&ones, &dy)).abs() < 1e-9,
-                    "db of {geometry:?}"
-                );
+                let forward = |x: &[f64], wt: &[f64], y: &mut [f64]| {
+                    let id = Activation::Identity;
+                    conv2d_forward(&g, x, x_layout, wt, &zero_bias, id, y, y_layout)
+                };
+                let backward = |x: &[f64],
+                                wt: &[f64],
+                                dy: &[f64],
+                                dx: &mut [f64],
+                                dw: &mut [f64],
+                                db: &mut [f64]| {
+                    conv2d_backward(&g, x, x_layout, wt, dy, y_layout, Some(dx), dw, db)
+                };
+                assert_adjoint(&what, sizes, forward, backward, &mut r);
             }
         }
     }
@@ -250,71 +241,33 @@ fn conv_transpose2d_matches_direct_transposed_convolution_in_every_layout() {
     }
 }
 
-/// As for `Conv2d`: `<convT(x; w), dy> = <x, dx> = <w, dw>` (no bias), and `db` sums `dy`.
+/// As for `Conv2d`: the backward pass is the adjoint of the forward pass in every layout.
 #[test]
 fn conv_transpose2d_backward_is_the_adjoint_in_every_layout() {
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
     let mut r = rng(5);
     for (g, ci, (h, w), n) in transposed_geometries() {
         let o = g.channels;
         let zero_bias = vec![0.0; o];
         for x_layout in LAYOUTS {
             for y_layout in LAYOUTS {
-                let x = random(n * ci * h * w, &mut r);
-                let wt = random(ci * g.patch_len(), &mut r);
-                let dy = random(n * g.input_len(), &mut r);
-                let mut y = vec![0.0; dy.len()];
-                conv_transpose2d_forward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &wt,
-                    &zero_bias,
-                    Activation::Identity,
-                    &mut y,
-                    y_layout,
+                let what = format!(
+                    "{:?}",
+                    (ci, h, w, o, g.kernel, g.stride, g.padding, n, x_layout, y_layout)
                 );
-                let (mut dx, mut dw, mut db) =
-                    (vec![0.0; x.len()], vec![0.0; wt.len()], vec![0.0; o]);
-                conv_transpose2d_backward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &wt,
-                    &dy,
-                    y_layout,
-                    Some(&mut dx),
-                    &mut dw,
-                    &mut db,
-                );
-                let geometry = (
-                    ci, h, w, o, g.kernel, g.stride, g.padding, n, x_layout, y_layout,
-                );
-                let (lhs, rhs) = (dot(&y, &dy), dot(&x, &dx));
-                assert!(
-                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
-                    "dx of {geometry:?}: {lhs} vs {rhs}"
-                );
-                let other = random(wt.len(), &mut r);
-                conv_transpose2d_forward(
-                    &g,
-                    &x,
-                    x_layout,
-                    &other,
-                    &zero_bias,
-                    Activation::Identity,
-                    &mut y,
-                    y_layout,
-                );
-                let (lhs, rhs) = (dot(&y, &dy), dot(&other, &dw));
-                assert!(
-                    (lhs - rhs).abs() <= 1e-10 * lhs.abs().max(1.0),
-                    "dw of {geometry:?}: {lhs} vs {rhs}"
-                );
-                assert!(
-                    (db.iter().sum::<f64>() - dy.iter().sum::<f64>()).abs() < 1e-9,
-                    "db of {geometry:?}"
-                );
+                let sizes = (n * ci * h * w, ci * g.patch_len(), n * g.input_len(), o);
+                let forward = |x: &[f64], wt: &[f64], y: &mut [f64]| {
+                    let id = Activation::Identity;
+                    conv_transpose2d_forward(&g, x, x_layout, wt, &zero_bias, id, y, y_layout)
+                };
+                let backward = |x: &[f64],
+                                wt: &[f64],
+                                dy: &[f64],
+                                dx: &mut [f64],
+                                dw: &mut [f64],
+                                db: &mut [f64]| {
+                    conv_transpose2d_backward(&g, x, x_layout, wt, dy, y_layout, Some(dx), dw, db)
+                };
+                assert_adjoint(&what, sizes, forward, backward, &mut r);
             }
         }
     }
