@@ -19,23 +19,26 @@ fn column(path: &std::path::Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// Runs `scenarios/lpsa-smoke.ron` into `out` with the artifact cache at `cache`; asserts that it
+/// succeeded and returns its stdout and stderr.
+fn run_smoke(cache: &std::path::Path, out: &std::path::Path) -> (String, String) {
+    let args = [
+        "run",
+        "scenarios/lpsa-smoke.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = rlrt_with_cache(&root(), cache, &args);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    (stdout, stderr)
+}
+
 #[test]
 fn lpsa_smoke_scenario_runs_every_stage() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let cache = dir.path().join("cache");
-    let o = rlrt_with_cache(
-        &root(),
-        &cache,
-        &[
-            "run",
-            "scenarios/lpsa-smoke.ron",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
-    let (stdout, stderr) = text(&o);
-    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let (_, stderr) = run_smoke(&dir.path().join("cache"), &out);
     for f in [
         "frames/frames.rlds",
         "vae/vae.safetensors",
@@ -80,18 +83,7 @@ fn a_second_lpsa_run_reuses_the_vae_and_the_abstract_agent() {
     let cache = dir.path().join("cache");
     let run = |name: &str| {
         let out = dir.path().join(name);
-        let o = rlrt_with_cache(
-            &root(),
-            &cache,
-            &[
-                "run",
-                "scenarios/lpsa-smoke.ron",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-        );
-        let (stdout, stderr) = text(&o);
-        assert!(o.status.success(), "{stdout}\n{stderr}");
+        let (stdout, _) = run_smoke(&cache, &out);
         (stdout, out)
     };
     let (first, _) = run("first");
