@@ -23,6 +23,7 @@ const GEOMETRIES: &[Geometry] = &[
     (2, 9, 7, 3, 3, 2, 1, 70),
     (4, 20, 20, 32, 8, 4, 0, 1),
     (3, 9, 9, 17, 3, 1, 1, 1),
+    (2, 10, 11, 3, 6, 3, 0, 2),
 ];
 
 /// The same images (each `channels × pixels`, channels-first) in `layout`.

@@ -17,8 +17,9 @@ use std::borrow::Cow;
 use super::activation::Activation;
 use super::gemm::{matmul, Layout};
 use super::geometry::ConvGeometry;
-use super::im2row::{im2row, patch_order, row2im};
+use super::im2row::{patch_order, row2im};
 use super::layout::{transpose, transpose_images, ImageLayout};
+use super::space_to_depth::PatchSource;
 use crate::float::Float;
 use crate::threads;
 
@@ -69,7 +70,7 @@ fn add_patch_ordered_rows<E: Float>(rows: &[E], order: &[usize], dw: &mut [E]) {
 /// (`W'ᵀ`, `patch_len × O`): preparing it once saves that work on every call when the weight is
 /// fixed (acting).
 pub fn conv2d_prepare_weight<E: Float>(g: &ConvGeometry, x_layout: ImageLayout, w: &[E]) -> Vec<E> {
-    let wp = patch_ordered_weight(w, &patch_order(g, x_layout));
+    let wp = patch_ordered_weight(w, &PatchSource::new(g, x_layout).order);
     let mut wt = vec![E::ZERO; w.len()];
     transpose(&wp, w.len() / g.patch_len(), g.patch_len(), &mut wt);
     wt
@@ -106,7 +107,7 @@ pub fn conv2d_forward<E: Float>(
         );
     } else {
         // W'ᵀ as W' lies: a little slower to multiply, but no transposition of a large weight.
-        let wp = patch_ordered_weight(w, &patch_order(g, x_layout));
+        let wp = patch_ordered_weight(w, &PatchSource::new(g, x_layout).order);
         forward_rows(
             g,
             x,
@@ -171,6 +172,7 @@ fn forward_rows<E: Float>(
         Some(buf) => buf,
         None => &mut *y,
     };
+    let source = PatchSource::new(g, x_layout);
     let rows = n * pos;
     // Each thread gets at least two chunks: waking a thread costs more than a smaller product
     // (batch-1 acting).
@@ -180,10 +182,11 @@ fn forward_rows<E: Float>(
     threads::map(ranges.into_iter().zip(parts).collect(), |(range, out)| {
         let chunk = CHUNK_ROWS.min(range.len());
         let mut patches = vec![E::ZERO; chunk * kp];
+        let mut cutter = source.cutter(x);
         for (r0, out) in range.clone().step_by(chunk).zip(out.chunks_mut(chunk * o)) {
             let m = out.len() / o;
             let p = &mut patches[..m * kp];
-            im2row(g, x_layout, x, r0..r0 + m, p);
+            cutter.cut(r0..r0 + m, p);
             // out (m × o) = patches (m × kp) · W'ᵀ (kp × o)
             matmul(
                 (m, o, kp),
@@ -277,7 +280,7 @@ pub(super) fn backward_rows<E: Float>(
     let (images, dw) = match images {
         Some((x, layout, dw)) => {
             assert_eq!(dw.len(), o * kp);
-            (Some((x, layout)), Some(dw))
+            (Some((x, PatchSource::new(g, layout))), Some(dw))
         }
         None => (None, None),
     };
@@ -291,6 +294,7 @@ pub(super) fn backward_rows<E: Float>(
             let mut pdb = vec![E::ZERO; o];
             let mut patches = vec![E::ZERO; per_chunk.min(range.len()) * pos * kp];
             let first = range.start;
+            let mut cutter = images.as_ref().map(|(x, source)| source.cutter(x));
             for i0 in range.clone().step_by(per_chunk) {
                 let count = per_chunk.min(range.end - i0);
                 let m = count * pos;
@@ -299,8 +303,8 @@ pub(super) fn backward_rows<E: Float>(
                 for row in dyc.chunks_exact(o) {
                     add_into(&mut pdb, row);
                 }
-                if let Some((x, x_layout)) = images {
-                    im2row(g, x_layout, x, i0 * pos..i0 * pos + m, p);
+                if let Some(cutter) = cutter.as_mut() {
+                    cutter.cut(i0 * pos..i0 * pos + m, p);
                     if transposed {
                         // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
                         matmul(
@@ -356,8 +360,8 @@ pub(super) fn backward_rows<E: Float>(
         add_into(&mut sum_w, &pdw);
         add_into(&mut sum_b, &pdb);
     }
-    if let (Some((_, layout)), Some(dw)) = (images, dw) {
-        let order = patch_order(g, layout);
+    if let (Some((_, source)), Some(dw)) = (images, dw) {
+        let order = source.order;
         if transposed {
             let mut rows = vec![E::ZERO; sum_w.len()];
             transpose(&sum_w, kp, o, &mut rows);

@@ -4,6 +4,8 @@
 //! - [`layout`]: channels-first and channels-last images, and the transposition between them.
 //! - [`geometry`]: the shape of a convolution.
 //! - [`im2row`]: patches as matrix rows, and the adjoint.
+//! - [`space_to_depth`]: strided convolutions over channels-first images read as stride-1 ones
+//!   over pixel blocks.
 //! - [`conv`]: batched 2-D convolution, forward and backward.
 //! - [`conv_transpose`]: batched 2-D transposed convolution, forward and backward (the adjoint
 //!   convolution's passes, swapped).
@@ -22,3 +24,4 @@ pub mod geometry;
 pub mod im2row;
 pub mod layout;
 pub mod linear;
+pub mod space_to_depth;
