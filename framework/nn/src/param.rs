@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use rand::Rng;
 
 use crate::float::Float;
+use crate::threads;
 
 /// A named parameter tensor (PyTorch name, e.g. `conv1.weight`) with its gradient.
 #[derive(Debug)]
@@ -113,9 +114,11 @@ impl<E: Float> Param<E> {
         }
     }
 
-    /// Sets the gradient to zero.
+    /// Sets the gradient to zero (large gradients on all worker threads: the Nature CNN's
+    /// 6.7 MB took 0.6–1.1 ms on one).
     pub fn zero_grad(&self) {
-        self.grad().fill(E::ZERO);
+        let mut grad = self.grad();
+        threads::map(grad.chunks_mut(1 << 16).collect(), |g| g.fill(E::ZERO));
     }
 }
 
