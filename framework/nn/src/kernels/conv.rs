@@ -1,6 +1,7 @@
 //! Batched 2-D convolution (im2row + gemm), forward and backward.
 //!
-//! The patches of the batch are the rows of one tall matrix ([`im2row`]): row `r` is output
+//! The patches of the batch are the rows of one tall matrix (`im2row`, through a
+//! [`PatchSource`], which reads strided first layers as space-to-depth blocks): row `r` is output
 //! position `r mod positions` of image `r / positions`. The forward pass is then `Y = P · W'ᵀ`, a
 //! channels-last output (rows = positions, columns = output channels), computed in chunks of at
 //! least [`CHUNK_ROWS`] rows spread over the worker threads; a channels-first output is that
