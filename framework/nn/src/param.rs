@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use rand::Rng;
 
 use crate::float::Float;
-use crate::threads;
+use crate::threads::{self, ELEMENTWISE_CHUNK};
 
 /// A named parameter tensor (PyTorch name, e.g. `conv1.weight`) with its gradient.
 #[derive(Debug)]
@@ -118,7 +118,9 @@ impl<E: Float> Param<E> {
     /// 6.7 MB took 0.6–1.1 ms on one).
     pub fn zero_grad(&self) {
         let mut grad = self.grad();
-        threads::map(grad.chunks_mut(1 << 16).collect(), |g| g.fill(E::ZERO));
+        threads::map(grad.chunks_mut(ELEMENTWISE_CHUNK).collect(), |g| {
+            g.fill(E::ZERO)
+        });
     }
 }
 

@@ -13,6 +13,10 @@ use std::sync::{Arc, RwLock};
 
 use rayon::prelude::*;
 
+/// Elements per work item of the parallel element-wise passes (optimiser updates, gradient
+/// norms, zeroing): a fixed size, so sums over the items do not depend on the thread count.
+pub(crate) const ELEMENTWISE_CHUNK: usize = 1 << 16;
+
 /// Threads used when [`set_num_threads`] was never called: the project's machine has 2 cores.
 pub const DEFAULT_THREADS: usize = 2;
 

@@ -71,7 +71,12 @@ fn add_patch_ordered_rows<E: Float>(rows: &[E], order: &[usize], dw: &mut [E]) {
 /// (`W'ᵀ`, `patch_len × O`): preparing it once saves that work on every call when the weight is
 /// fixed (acting).
 pub fn conv2d_prepare_weight<E: Float>(g: &ConvGeometry, x_layout: ImageLayout, w: &[E]) -> Vec<E> {
-    let wp = patch_ordered_weight(w, &PatchSource::new(g, x_layout).order);
+    transposed_patch_weight(g, &PatchSource::new(g, x_layout), w)
+}
+
+/// `W'ᵀ` (`patch_len × O`) for patches from `source`.
+fn transposed_patch_weight<E: Float>(g: &ConvGeometry, source: &PatchSource, w: &[E]) -> Vec<E> {
+    let wp = patch_ordered_weight(w, &source.order);
     let mut wt = vec![E::ZERO; w.len()];
     transpose(&wp, w.len() / g.patch_len(), g.patch_len(), &mut wt);
     wt
@@ -94,32 +99,20 @@ pub fn conv2d_forward<E: Float>(
 ) {
     let (kp, o) = (g.patch_len(), b.len());
     assert_eq!(w.len(), o * kp);
-    if g.positions() >= MANY_POSITIONS {
-        let wt = conv2d_prepare_weight(g, x_layout, w);
-        forward_rows(
-            g,
-            x,
-            x_layout,
-            (&wt, Layout::row_major(o)),
-            b,
-            act,
-            y,
-            y_layout,
-        );
+    let source = PatchSource::new(g, x_layout);
+    let (wt, wt_layout) = if g.positions() >= MANY_POSITIONS {
+        (
+            Cow::Owned(transposed_patch_weight(g, &source, w)),
+            Layout::row_major(o),
+        )
     } else {
         // W'ᵀ as W' lies: a little slower to multiply, but no transposition of a large weight.
-        let wp = patch_ordered_weight(w, &PatchSource::new(g, x_layout).order);
-        forward_rows(
-            g,
-            x,
-            x_layout,
-            (&wp, Layout::col_major(kp)),
-            b,
-            act,
-            y,
-            y_layout,
-        );
-    }
+        (
+            patch_ordered_weight(w, &source.order),
+            Layout::col_major(kp),
+        )
+    };
+    forward_rows(g, &source, x, (&wt, wt_layout), b, act, y, y_layout);
 }
 
 /// [`conv2d_forward`] with the weight from [`conv2d_prepare_weight`].
@@ -134,26 +127,18 @@ pub fn conv2d_forward_prepared<E: Float>(
     y: &mut [E],
     y_layout: ImageLayout,
 ) {
-    let o = b.len();
-    forward_rows(
-        g,
-        x,
-        x_layout,
-        (wt, Layout::row_major(o)),
-        b,
-        act,
-        y,
-        y_layout,
-    )
+    let source = PatchSource::new(g, x_layout);
+    let wt_layout = Layout::row_major(b.len());
+    forward_rows(g, &source, x, (wt, wt_layout), b, act, y, y_layout)
 }
 
-/// The forward pass on the patch rows of `x`: `out = patches · W'ᵀ`, with `W'ᵀ` (`kp × O`) given
+/// The forward pass on the patch rows of `x` (cut by `source`): `out = patches · W'ᵀ`, with `W'ᵀ` (`kp × O`) given
 /// as a slice and its layout.
 #[allow(clippy::too_many_arguments)]
 fn forward_rows<E: Float>(
     g: &ConvGeometry,
+    source: &PatchSource,
     x: &[E],
-    x_layout: ImageLayout,
     (wt, wt_layout): (&[E], Layout),
     b: &[E],
     act: Activation,
@@ -173,7 +158,6 @@ fn forward_rows<E: Float>(
         Some(buf) => buf,
         None => &mut *y,
     };
-    let source = PatchSource::new(g, x_layout);
     let rows = n * pos;
     // Each thread gets at least two chunks: waking a thread costs more than a smaller product
     // (batch-1 acting).
@@ -200,7 +184,7 @@ fn forward_rows<E: Float>(
                 wt_layout,
             );
             for row in out.chunks_exact_mut(o) {
-                row.iter_mut().zip(b).for_each(|(v, bias)| *v += *bias);
+                add_into(row, b);
             }
             act.apply(out);
         }

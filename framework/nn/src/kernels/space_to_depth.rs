@@ -87,8 +87,8 @@ impl PatchSource {
 
 /// Cuts patch rows of a batch for one thread. With space-to-depth it rearranges one image at a
 /// time into a buffer of its own (147 KB for the Nature CNN's input: it stays in L2), instead of
-/// a rearranged copy of the whole batch (19 MB at B = 128, which cost more to allocate, write and
-/// read back than it saved).
+/// a rearranged copy of the whole batch (19 MB at B = 128: allocating, writing and reading it
+/// back left the layer no faster in alternating runs).
 pub struct PatchCutter<'a, E> {
     source: &'a PatchSource,
     x: &'a [E],

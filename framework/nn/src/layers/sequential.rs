@@ -132,16 +132,7 @@ impl<E: Float> Sequential<E> {
     /// The output for a batch of plain data `x` (`N · in_len` elements, moved in: no copy) as
     /// the start of a new dfdx tape; its backward pass accumulates the parameter gradients.
     pub fn forward_data(&self, x: Vec<E>) -> TapedBatch<E> {
-        let n = x.len() / self.in_len();
-        assert_eq!(
-            x.len(),
-            n * self.in_len(),
-            "Sequential: input length is not a multiple of in_len"
-        );
-        let (out, backward) = self.traced_forward(x, false);
-        autograd::leaf((n, self.out_len()), out, move |dy| {
-            backward(dy);
-        })
+        self.forward_data_alongside(x, || ()).0
     }
 
     /// [`Sequential::forward_data`] with `other` run at the same time on the worker threads (for

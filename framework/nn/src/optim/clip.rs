@@ -1,6 +1,6 @@
 //! Gradient-norm clipping as `torch.nn.utils.clip_grad_norm_`.
 
-use super::ELEMENTWISE_CHUNK;
+use super::{for_chunks, ELEMENTWISE_CHUNK};
 use crate::param::Param;
 use crate::threads;
 
@@ -45,8 +45,7 @@ pub fn clip_grad_norm(params: &[&Param<f32>], max_norm: f32) -> f32 {
     let coef = max_norm / (norm + 1e-6);
     if coef < 1.0 {
         for p in params {
-            let mut grad = p.grad();
-            threads::map(grad.chunks_mut(ELEMENTWISE_CHUNK).collect(), |g| {
+            for_chunks(&mut p.grad(), [], |g, []| {
                 g.iter_mut().for_each(|g| *g *= coef)
             });
         }

@@ -8,10 +8,7 @@ pub use adam::{Adam, AdamConfig};
 pub use clip::{clip_grad_norm, grad_norm};
 
 use crate::param::Param;
-use crate::threads;
-
-/// Elements per work item of the parallel element-wise updates.
-const ELEMENTWISE_CHUNK: usize = 1 << 16;
+use crate::threads::{self, ELEMENTWISE_CHUNK};
 
 /// Runs `f(value, other…)` over matching chunks of equally long buffers, in parallel.
 pub(crate) fn for_chunks<const K: usize>(
