@@ -22,6 +22,20 @@ pub struct Step {
     pub info: Info,
 }
 
+/// The key of [`Step::info`] under which a wrapper that steps several frames per action
+/// ([`crate::wrappers::ActionRepeat`]) records how many env frames the step took.
+pub const FRAMES_INFO_KEY: &str = "frames";
+
+impl Step {
+    /// The env frames this step took: `info["frames"]`, or 1 when the env steps one frame at a time.
+    pub fn frames(&self) -> u64 {
+        self.info
+            .get(FRAMES_INFO_KEY)
+            .and_then(serde_json::Value::as_u64)
+            .unwrap_or(1)
+    }
+}
+
 /// A reinforcement-learning environment (Gymnasium's `Env`).
 ///
 /// Call [`Env::reset`] before the first [`Env::step`] and after an episode ends

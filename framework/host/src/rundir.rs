@@ -29,6 +29,15 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The CPU's model name (`/proc/cpuinfo`), when the system says.
+fn cpu_model() -> Option<String> {
+    let info = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    info.lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split_once(':'))
+        .map(|(_, v)| v.trim().to_string())
+}
+
 /// The run's provenance, written to `meta.json`.
 pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> serde_json::Value {
     let commit = std::process::Command::new("git")
@@ -55,6 +64,8 @@ pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> s
         "git_commit": commit,
         "host": gethostname::gethostname().to_string_lossy(),
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        "cpu": cpu_model(),
+        "rlrt_threads": std::env::var("RLRT_THREADS").ok(),
         "started": humantime::format_rfc3339_seconds(SystemTime::now()).to_string(),
     })
 }

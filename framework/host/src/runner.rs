@@ -27,9 +27,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Columns of `episodes.csv`.
-/// The last three split the episode's wall time by component: env stepping (with the agent's
-/// view), the shaper, and the agent (acting, observing and learning).
-pub const EPISODE_COLUMNS: [&str; 13] = [
+/// `env_steps` and `length` count the agent's decisions; `frames` counts the env frames of the
+/// episode (decisions × action repeat, fewer when the episode ends inside a repeat).
+/// `env_time_s`, `shaper_time_s` and `agent_time_s` split the episode's wall time by component:
+/// env stepping (with the agent's view), the shaper, and the agent (acting, observing, learning).
+pub const EPISODE_COLUMNS: [&str; 14] = [
     "episode",
     "env_steps",
     "wall_time_s",
@@ -43,6 +45,7 @@ pub const EPISODE_COLUMNS: [&str; 13] = [
     "env_time_s",
     "shaper_time_s",
     "agent_time_s",
+    "frames",
 ];
 /// Columns of `eval.csv`.
 pub const EVAL_COLUMNS: [&str; 8] = [
@@ -488,10 +491,12 @@ fn train(
         }
     }
 
-    let (total, unit) = match t.budget {
+    let budget = resolve_budget(&t.budget, ctx)?;
+    let (total, unit) = match budget {
         Budget::Episodes(n) => (Some(n), "episodes"),
         Budget::Steps(n) => (Some(n), "steps"),
         Budget::WallTime(s) => (Some(s.ceil() as u64), "s"),
+        Budget::WallTimeOf(_) => unreachable!("resolved above"),
     };
     opts.events.stage_started(&t.name, "train", total, unit);
     let started = Instant::now();
@@ -500,7 +505,7 @@ fn train(
     let mut recent: std::collections::VecDeque<f64> = Default::default();
 
     let stopped = loop {
-        match t.budget {
+        match budget {
             Budget::Episodes(n) if at.episodes >= n => {
                 break format!("budget reached: {n} episodes")
             }
@@ -521,7 +526,7 @@ fn train(
         if let Some(s) = shaper.as_mut() {
             s.begin_episode(&raw)?;
         }
-        let (mut ret, mut shaped_ret, mut len) = (0.0, 0.0, 0u64);
+        let (mut ret, mut shaped_ret, mut len, mut frames) = (0.0, 0.0, 0u64, 0u64);
         let mut learned: Vec<Metrics> = Vec::new();
         let (mut env_time, mut shaper_time, mut agent_time) = (0.0, 0.0, 0.0);
         loop {
@@ -542,7 +547,7 @@ fn train(
                 None => 0.0,
             };
             let t3 = Instant::now();
-            let budget_cut = matches!(t.budget, Budget::Steps(n) if at.env_steps + 1 >= n);
+            let budget_cut = matches!(budget, Budget::Steps(n) if at.env_steps + 1 >= n);
             let truncated = step.truncated || (budget_cut && !step.terminated);
             if !step.reward.is_finite() || !f.is_finite() {
                 bail!(
@@ -579,6 +584,7 @@ fn train(
             ret += step.reward;
             shaped_ret += step.reward + f;
             len += 1;
+            frames += step.frames();
             at.env_steps += 1;
             raw = step.obs;
             obs = next_obs;
@@ -612,16 +618,17 @@ fn train(
             env_time.into(),
             shaper_time.into(),
             agent_time.into(),
+            frames.into(),
         ])?;
         recent.push_back(ret);
         if recent.len() > 20 {
             recent.pop_front();
         }
         let avg = recent.iter().sum::<f64>() / recent.len() as f64;
-        let done = match t.budget {
+        let done = match budget {
             Budget::Episodes(_) => at.episodes,
             Budget::Steps(_) => at.env_steps,
-            Budget::WallTime(_) => elapsed(&started) as u64,
+            Budget::WallTime(_) | Budget::WallTimeOf(_) => elapsed(&started) as u64,
         };
         opts.events.progress(
             &t.name,
@@ -663,6 +670,29 @@ fn train(
         env_steps: at.env_steps,
         wall_time_s: at.wall_time_s,
     })
+}
+
+/// The budget with `WallTimeOf(stage)` replaced by that stage's wall time.
+fn resolve_budget(budget: &Budget, ctx: &BuildContext<'_>) -> Result<Budget> {
+    let Budget::WallTimeOf(other) = budget else {
+        return Ok(budget.clone());
+    };
+    let path = ctx.artifacts.stage_dir(other)?.join("status.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "WallTimeOf(\"{other}\"): reading {} (has stage `{other}` completed?)",
+            path.display()
+        )
+    })?;
+    let status: StageStatus = serde_json::from_str(&text)
+        .with_context(|| format!("WallTimeOf(\"{other}\"): {} is damaged", path.display()))?;
+    anyhow::ensure!(
+        status.wall_time_s > 0.0,
+        "WallTimeOf(\"{other}\"): stage `{other}` took no time ({})",
+        path.display()
+    );
+    tracing::info!(stage = %other, seconds = status.wall_time_s, "wall-time budget taken from an earlier stage");
+    Ok(Budget::WallTime(status.wall_time_s))
 }
 
 fn evaluate(

@@ -83,7 +83,7 @@ impl Stage {
 }
 
 /// When a training stage stops.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Budget {
     /// After this many training episodes.
     Episodes(u64),
@@ -91,6 +91,9 @@ pub enum Budget {
     Steps(u64),
     /// After this many seconds of wall time (checked between steps).
     WallTime(f64),
+    /// After the wall time an earlier `Train` stage of the same repetition took (its
+    /// `status.json`): the paper caps World Models at the time the other agents used.
+    WallTimeOf(String),
 }
 
 /// Periodic greedy evaluation on fixed seeds.
@@ -251,8 +254,27 @@ impl Scenario {
                 }
             }
             if let Stage::Train(t) = stage {
-                if let Budget::Episodes(0) | Budget::Steps(0) = t.budget {
-                    return Err(format!("stage `{name}`: the budget must be positive"));
+                match &t.budget {
+                    Budget::Episodes(0) | Budget::Steps(0) => {
+                        return Err(format!("stage `{name}`: the budget must be positive"));
+                    }
+                    Budget::WallTime(s) if !(s.is_finite() && *s > 0.0) => {
+                        return Err(format!(
+                            "stage `{name}`: WallTime must be a positive number of seconds, got {s}"
+                        ));
+                    }
+                    Budget::WallTimeOf(other)
+                        if !self
+                            .stages
+                            .iter()
+                            .take_while(|s| s.name() != name)
+                            .any(|s| matches!(s, Stage::Train(o) if o.name == *other)) =>
+                    {
+                        return Err(format!(
+                            "stage `{name}`: WallTimeOf(\"{other}\") must name an earlier Train stage"
+                        ));
+                    }
+                    _ => {}
                 }
             }
             seen.push(name);

@@ -41,7 +41,7 @@ pub struct BenchOptions {
 impl Default for BenchOptions {
     fn default() -> BenchOptions {
         BenchOptions {
-            threads: threads::DEFAULT_THREADS,
+            threads: threads::default_threads(),
             iters: 15,
             torch: true,
             rounds: 3,

@@ -17,8 +17,19 @@ use rayon::prelude::*;
 /// norms, zeroing): a fixed size, so sums over the items do not depend on the thread count.
 pub(crate) const ELEMENTWISE_CHUNK: usize = 1 << 16;
 
-/// Threads used when [`set_num_threads`] was never called: the project's machine has 2 cores.
-pub const DEFAULT_THREADS: usize = 2;
+/// The environment variable that sets the worker-thread count when [`set_num_threads`] was
+/// never called (a positive integer; default: the cores available to the process).
+pub const THREADS_ENV: &str = "RLRT_THREADS";
+
+/// Threads used when [`set_num_threads`] was never called: `RLRT_THREADS` when it holds a
+/// positive integer, else the cores available to the process.
+pub fn default_threads() -> usize {
+    std::env::var(THREADS_ENV)
+        .ok()
+        .and_then(|v| v.trim().parse::<usize>().ok())
+        .filter(|&n| n >= 1)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
 
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
@@ -48,7 +59,7 @@ fn pool() -> Arc<rayon::ThreadPool> {
         .get_or_insert_with(|| {
             Arc::new(
                 rayon::ThreadPoolBuilder::new()
-                    .num_threads(DEFAULT_THREADS)
+                    .num_threads(default_threads())
                     .thread_name(|i| format!("rlrt-nn-{i}"))
                     .build()
                     .expect("cannot start the rlrt-nn worker threads"),

@@ -12,7 +12,7 @@
 //! state; after [`Agent::load`] a run continues bit for bit.
 
 use crate::replay::{Frame, ReplayBuffer};
-use crate::DqnConfig;
+use crate::{DqnConfig, ValueNetwork};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rlrt_core::metrics::{Cell, MetricsTable};
@@ -441,7 +441,10 @@ impl Agent for DqnAgent {
         if batch.is_empty() {
             return Ok(Some(Vec::new()));
         }
-        let q = self.online.q_values(&input);
+        let q = match self.cfg.values_from {
+            ValueNetwork::Online => self.online.q_values(&input),
+            ValueNetwork::Target => self.target.q_values(&input),
+        };
         Ok(Some(
             q.chunks_exact(self.n_actions)
                 .map(|row| row[argmax(row)] as f64)

@@ -73,6 +73,19 @@ pub struct DqnConfig {
     /// Learning steps per row of `learn.csv` (each row holds the means over those steps).
     /// Default `100`.
     pub log_every: u64,
+    /// The network whose `max_a Q(s, a)` the agent gives as its state value `V(s)` (what a
+    /// shaper such as LPSA reads from a trained agent). Default `Online` (the paper does not say).
+    pub values_from: ValueNetwork,
+}
+
+/// Which of the DQN's two networks gives state values `V(s) = max_a Q(s, a)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum ValueNetwork {
+    /// The network being trained (the one that acts).
+    #[default]
+    Online,
+    /// The slowly moving target network (soft-updated with τ).
+    Target,
 }
 
 impl Default for DqnConfig {
@@ -96,6 +109,7 @@ impl Default for DqnConfig {
             hidden: vec![256, 256],
             dedup_frames: true,
             log_every: 100,
+            values_from: ValueNetwork::Online,
         }
     }
 }

@@ -2,6 +2,9 @@
 //! frames.
 
 use crate::image::{frame_bytes, frame_shape, push_chw, to_hwc};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use rlrt_core::anyhow::{ensure, Context};
 use rlrt_core::{Abstraction, Obs, Result, Space};
 use rlrt_nn::{Tensors, Vae};
@@ -12,16 +15,28 @@ const CHUNK: usize = 256;
 
 /// A trained VAE used as the state abstraction `Z`.
 ///
-/// [`Abstraction::encode`] returns **μ**, the mean of `q(z | x)`, not a sample: a potential
-/// computed from it is a deterministic function of the frame.
+/// [`Abstraction::encode`] returns **μ**, the mean of `q(z | x)`, unless made [`sampling`]: a
+/// potential computed from μ is a deterministic function of the frame.
+///
+/// [`sampling`]: VaeAbstraction::sampling
 pub struct VaeAbstraction {
     vae: Vae,
+    /// Draws `ε` for `μ + σ·ε` when the abstraction samples.
+    sampler: Option<ChaCha8Rng>,
 }
 
 impl VaeAbstraction {
     /// Wraps a VAE.
     pub fn new(vae: Vae) -> VaeAbstraction {
-        VaeAbstraction { vae }
+        VaeAbstraction { vae, sampler: None }
+    }
+
+    /// The same VAE, encoding to samples `μ + σ·ε` of `q(z | x)` drawn from a stream seeded by `seed`.
+    pub fn sampling(self, seed: u64) -> VaeAbstraction {
+        VaeAbstraction {
+            sampler: Some(ChaCha8Rng::seed_from_u64(seed)),
+            ..self
+        }
     }
 
     /// Loads the checkpoint `fit` wrote (`vae.safetensors`), checking its latent size.
@@ -38,7 +53,7 @@ impl VaeAbstraction {
         let mut vae = Vae::new(latent, 0)?;
         vae.load_tensors("", &tensors)
             .with_context(|| format!("loading {}", path.display()))?;
-        Ok(VaeAbstraction { vae })
+        Ok(VaeAbstraction::new(vae))
     }
 
     /// The network.
@@ -65,8 +80,14 @@ impl Abstraction for VaeAbstraction {
             for obs in chunk {
                 push_chw(frame_bytes(obs)?, &mut images);
             }
-            let (mu, _logvar) = self.vae.encode(&images);
-            out.extend(mu.chunks_exact(l).map(<[f32]>::to_vec));
+            let (mut z, logvar) = self.vae.encode(&images);
+            if let Some(rng) = self.sampler.as_mut() {
+                for (z, lv) in z.iter_mut().zip(&logvar) {
+                    let eps: f32 = rng.sample(StandardNormal);
+                    *z += (0.5 * lv).exp() * eps;
+                }
+            }
+            out.extend(z.chunks_exact(l).map(<[f32]>::to_vec));
         }
         Ok(out)
     }

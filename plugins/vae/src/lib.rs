@@ -50,6 +50,20 @@ pub struct VaeConfig {
     /// Batches between rows of `loss.csv` (each row holds the means over those batches).
     /// Default `10`.
     pub log_every: u64,
+    /// What the fitted VAE gives as `Z(frame)` when used as an abstraction: `Mean` (μ, default:
+    /// a deterministic potential) or `Sample` (μ + σ·ε, seeded by the stage that uses it).
+    /// The paper does not say.
+    pub encode: Encoding,
+}
+
+/// What a VAE abstraction returns for a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Encoding {
+    /// μ, the mean of `q(z | x)`.
+    #[default]
+    Mean,
+    /// A sample `μ + σ·ε`, `ε ~ N(0, I)`, from `q(z | x)`.
+    Sample,
 }
 
 impl Default for VaeConfig {
@@ -63,6 +77,7 @@ impl Default for VaeConfig {
             kl_tolerance: 0.0,
             preview: 8,
             log_every: 10,
+            encode: Encoding::Mean,
         }
     }
 }
@@ -111,12 +126,13 @@ impl AbstractionConfig for VaeConfig {
     fn load(
         &self,
         dir: &Path,
-        _ctx: &BuildContext<'_>,
+        ctx: &BuildContext<'_>,
     ) -> rlrt_core::Result<Box<dyn rlrt_core::Abstraction>> {
-        Ok(Box::new(VaeAbstraction::load(
-            &dir.join(CHECKPOINT),
-            self.latent,
-        )?))
+        let vae = VaeAbstraction::load(&dir.join(CHECKPOINT), self.latent)?;
+        Ok(Box::new(match self.encode {
+            Encoding::Mean => vae,
+            Encoding::Sample => vae.sampling(ctx.seed),
+        }))
     }
 }
 

@@ -1,4 +1,4 @@
-use crate::env::{Env, Info, Step};
+use crate::env::{Env, Info, Step, FRAMES_INFO_KEY};
 use crate::obs::{Action, Obs};
 use crate::space::Space;
 use crate::Result;
@@ -34,14 +34,17 @@ impl<E: Env> Env for ActionRepeat<E> {
     fn step(&mut self, action: &Action) -> Result<Step> {
         // Inner steps are unobserved (an env may skip drawing them); the last one is observed.
         let mut total = 0.0;
+        let mut frames = 0;
         for _ in 1..self.repeat {
-            let step = self.env.step_unobserved(action)?;
+            let mut step = self.env.step_unobserved(action)?;
             total += step.reward;
+            frames += step.frames();
             if step.terminated || step.truncated {
                 let obs = match self.env.current_observation()? {
                     Some(obs) => obs,
                     None => step.obs,
                 };
+                set_step_frames(&mut step.info, frames);
                 return Ok(Step {
                     obs,
                     reward: total,
@@ -49,7 +52,9 @@ impl<E: Env> Env for ActionRepeat<E> {
                 });
             }
         }
-        let step = self.env.step(action)?;
+        let mut step = self.env.step(action)?;
+        frames += step.frames();
+        set_step_frames(&mut step.info, frames);
         Ok(Step {
             reward: total + step.reward,
             ..step
@@ -58,4 +63,8 @@ impl<E: Env> Env for ActionRepeat<E> {
     fn render(&mut self) -> Result<Option<Obs>> {
         self.env.render()
     }
+}
+
+fn set_step_frames(info: &mut Info, frames: u64) {
+    info.insert(FRAMES_INFO_KEY.to_string(), frames.into());
 }

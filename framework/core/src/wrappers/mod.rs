@@ -128,6 +128,23 @@ mod tests {
     }
 
     #[test]
+    fn action_repeat_counts_the_frames_it_stepped() {
+        let mut env = ActionRepeat::new(Count { t: 0, len: 5 }, 3).unwrap();
+        env.reset(None).unwrap();
+        assert_eq!(env.step(&Action::Discrete(0)).unwrap().frames(), 3);
+        // The episode ends on the second inner frame of the second repeat.
+        assert_eq!(env.step(&Action::Discrete(0)).unwrap().frames(), 2);
+        // Nested repeats multiply.
+        let mut env =
+            ActionRepeat::new(ActionRepeat::new(Count { t: 0, len: 50 }, 2).unwrap(), 3).unwrap();
+        env.reset(None).unwrap();
+        assert_eq!(env.step(&Action::Discrete(0)).unwrap().frames(), 6);
+        let mut env = Count { t: 0, len: 5 };
+        env.reset(None).unwrap();
+        assert_eq!(env.step(&Action::Discrete(0)).unwrap().frames(), 1);
+    }
+
+    #[test]
     fn time_limit_truncates_but_does_not_hide_termination() {
         let mut env = TimeLimit::new(Count { t: 0, len: 3 }, 2);
         env.reset(None).unwrap();
