@@ -100,7 +100,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                     artifacts: &artifacts,
                     progress: &NoProgress,
                 };
-                let pipeline = Pipeline::build(scenario, &train.view, &ctx)?;
+                let pipeline = Pipeline::build(scenario.env_of(&train.env), &train.view, &ctx)?;
                 let agent = rlrt_core::Artifacts::agent(&artifacts, stage)?;
                 (pipeline, Some(agent))
             }
@@ -111,7 +111,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                     artifacts: &NoArtifacts,
                     progress: &NoProgress,
                 };
-                (Pipeline::build(scenario, &[], &ctx)?, None)
+                (Pipeline::build(&scenario.env, &[], &ctx)?, None)
             }
         };
     let n_actions = match pipeline.env.action_space() {

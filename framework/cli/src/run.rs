@@ -4,7 +4,7 @@ use crate::progress::Bars;
 use anyhow::{Context, Result};
 use clap::Args;
 use rlrt_host::runner::{self, RunOptions, StageStatus};
-use rlrt_host::{cache, rundir, session};
+use rlrt_host::{cache, estimate, rundir, session};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -54,11 +54,30 @@ pub struct CheckArgs {
     /// Print the resolved scenario (every default filled in).
     #[arg(long)]
     print: bool,
+    /// Repetitions to estimate the time of (default: the scenario's `repetitions`).
+    #[arg(long)]
+    reps: Option<u64>,
+    /// Repetitions run in parallel, for the time estimate (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+/// The folder whose run directories give the measured speeds of a time estimate.
+const RUNS_ROOT: &str = "runs";
+
+fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 /// `rlrt check`.
 pub fn check(args: CheckArgs) -> Result<ExitCode> {
-    let s = session::open(&args.scenario, &args.sets)?;
+    let mut s = session::open(&args.scenario, &args.sets)?;
+    if let Some(reps) = args.reps {
+        anyhow::ensure!(reps >= 1, "--reps must be at least 1");
+        s.scenario.repetitions = reps;
+    }
     if args.print {
         println!("{}", s.scenario.to_ron()?);
     }
@@ -82,6 +101,11 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         } else {
             plugins.join(", ")
         }
+    );
+    let jobs = args.jobs.unwrap_or(cores()) as u64;
+    print!(
+        "{}",
+        estimate::estimate(&s.scenario, s.registry, Path::new(RUNS_ROOT), jobs).render()
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -160,11 +184,18 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     };
     let scenario = &session.scenario;
     let reps = scenario.repetitions;
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let jobs = args.jobs.unwrap_or(cores).clamp(1, reps as usize);
+    let jobs = args.jobs.unwrap_or(cores()).clamp(1, reps as usize);
     tracing::info!("run directory: {}", dir.display());
+    eprint!(
+        "{}",
+        estimate::estimate(
+            scenario,
+            session.registry,
+            Path::new(RUNS_ROOT),
+            jobs as u64
+        )
+        .render()
+    );
     if reps > 1 {
         tracing::info!("{reps} repetitions, {jobs} at a time");
     }

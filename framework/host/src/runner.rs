@@ -292,7 +292,7 @@ impl Artifacts for RunArtifacts<'_> {
         };
         let dir = self.dir.join(stage);
         let ctx = self.context(index, &dir);
-        let pipeline = Pipeline::build(self.scenario, &t.view, &ctx)?;
+        let pipeline = Pipeline::build(self.scenario.env_of(&t.env), &t.view, &ctx)?;
         let mut agent = build_agent(t, &pipeline, &ctx)?;
         let ckpt = dir.join("checkpoint").join("agent");
         anyhow::ensure!(
@@ -324,16 +324,15 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// Builds the scenario's env with `view` wrappers.
+    /// Builds `env` with `view` wrappers.
     pub fn build(
-        scenario: &Scenario,
+        env: &rlrt_core::Component<dyn rlrt_core::EnvConfig>,
         view: &[rlrt_core::Component<dyn rlrt_core::WrapperConfig>],
         ctx: &BuildContext<'_>,
     ) -> Result<Pipeline> {
-        let mut env = scenario
-            .env
+        let mut env = env
             .build(ctx)
-            .with_context(|| format!("building env `{}`", scenario.env.name))?;
+            .with_context(|| format!("building env `{}`", env.name))?;
         let mut transforms = Vec::new();
         for w in view {
             match w.transform(ctx)? {
@@ -437,7 +436,7 @@ fn train(
         // No checkpoint: the stage starts over, so rows of an earlier attempt are dropped.
         None => truncate_tables(dir, &table_rows(dir)?.into_keys().map(|k| (k, 0)).collect())?,
     }
-    let mut pipeline = Pipeline::build(scenario, &t.view, ctx)?;
+    let mut pipeline = Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?;
     let mut agent = build_agent(t, &pipeline, ctx)?;
     let mut shaper = match &t.shaper {
         Some(s) => {
@@ -455,7 +454,7 @@ fn train(
     };
     let eval = t.eval.clone();
     let mut eval_pipeline = match &eval {
-        Some(_) => Some(Pipeline::build(scenario, &t.view, ctx)?),
+        Some(_) => Some(Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?),
         None => None,
     };
 
@@ -769,7 +768,7 @@ fn collect(
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
     let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
-    let mut p = Pipeline::build(scenario, &c.view, ctx)?;
+    let mut p = Pipeline::build(scenario.env_of(&c.env), &c.view, ctx)?;
     let Some(n_actions) = p.env.action_space().discrete_n() else {
         bail!("stage `{}`: Collect needs a discrete action space", c.name)
     };

@@ -124,6 +124,10 @@ impl Default for Eval {
 pub struct TrainStage {
     /// Stage name.
     pub name: String,
+    /// This stage's own env, in place of the scenario's (e.g. World Models without the early
+    /// termination the other agents have).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<Component<dyn EnvConfig>>,
     /// Wrappers between the env and the agent, outermost last (`[ActionRepeat(3), Grayscale(), FrameStack(4)]`).
     /// Wrappers up to the last one that changes the dynamics (e.g. `ActionRepeat`) are shared with
     /// the shaper; pure observation transforms after it are the agent's own view.
@@ -166,6 +170,9 @@ pub enum CollectPolicy {
 pub struct CollectStage {
     /// Stage name.
     pub name: String,
+    /// This stage's own env, in place of the scenario's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<Component<dyn EnvConfig>>,
     /// How actions are chosen.
     #[serde(default = "random_policy")]
     pub policy: CollectPolicy,
@@ -280,6 +287,14 @@ impl Scenario {
             seen.push(name);
         }
         Ok(())
+    }
+
+    /// The env a stage acts in: its own `env` if it has one, else the scenario's.
+    pub fn env_of<'a>(
+        &'a self,
+        stage_env: &'a Option<Component<dyn EnvConfig>>,
+    ) -> &'a Component<dyn EnvConfig> {
+        stage_env.as_ref().unwrap_or(&self.env)
     }
 
     /// The scenario as RON, with every default written out.
