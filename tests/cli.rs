@@ -455,3 +455,111 @@ fn step_and_wall_time_budgets_stop_the_stage_and_say_why() {
     assert!((0.5..5.0).contains(&wall), "stopped after {wall} s");
     assert_eq!(status["stopped"], "budget reached: 0.5 s of wall time");
 }
+
+/// Two agents where the second is capped at the wall time the first took, the second in an env
+/// of its own.
+const CAPPED: &str = r#"
+Scenario(
+    plugins: ["cartpole", "random"],
+    seed: 5,
+    env: CartPole(max_steps: 200),
+    stages: [
+        Train(name: "first", agent: Random(), budget: WallTime(0.4)),
+        Train(name: "second", env: CartPole(max_steps: 7), agent: Random(), budget: WallTimeOf("first")),
+    ],
+)
+"#;
+
+#[test]
+fn wall_time_of_caps_a_stage_at_an_earlier_stage_s_time_in_its_own_env() {
+    let (dir, path) = scenario_file(CAPPED);
+    let out = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let status = |stage: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(out.join(stage).join("status.json")).unwrap())
+            .unwrap()
+    };
+    let (first, second) = (status("first"), status("second"));
+    let cap = first["wall_time_s"].as_f64().unwrap();
+    let took = second["wall_time_s"].as_f64().unwrap();
+    assert!(
+        cap >= 0.4 && took >= cap && took < cap + 1.0,
+        "{cap} then {took}"
+    );
+    assert_eq!(
+        second["stopped"],
+        format!("budget reached: {cap} s of wall time")
+    );
+    // The second stage's own env: CartPole cut at 7 steps; the scenario's allows 200.
+    let lengths = |stage: &str| -> Vec<u64> {
+        csv_without_time(&out.join(stage).join("episodes.csv"))
+            .iter()
+            .map(|r| r[3].parse().unwrap()) // episode, env_steps, return, length, …
+            .collect()
+    };
+    assert!(lengths("second").iter().all(|&l| l <= 7));
+    assert!(lengths("first").iter().any(|&l| l > 7));
+
+    let (_d, bad) =
+        scenario_file(&CAPPED.replace("WallTimeOf(\"first\")", "WallTimeOf(\"later\")"));
+    assert_user_error(
+        &rlrt(&["check", bad.to_str().unwrap()]),
+        &["WallTimeOf(\"later\") must name an earlier Train stage"],
+    );
+    let (_d, bad) = scenario_file(&CAPPED.replace("WallTime(0.4)", "WallTime(0)"));
+    assert_user_error(
+        &rlrt(&["check", bad.to_str().unwrap()]),
+        &["WallTime must be a positive number of seconds, got 0"],
+    );
+}
+
+#[test]
+fn check_estimates_the_time_from_earlier_runs_in_runs() {
+    let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "Steps(2000)"));
+    let o = rlrt_in(dir.path(), &["check", path.to_str().unwrap()]);
+    let (stdout, _) = text(&o);
+    assert!(o.status.success());
+    assert!(
+        stdout.contains("train") && stdout.contains("no earlier run of this kind of stage"),
+        "{stdout}"
+    );
+    let o = rlrt_in(
+        dir.path(),
+        &["run", path.to_str().unwrap(), "--out", "runs/one"],
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let status: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.path().join("runs/one/train/status.json")).unwrap(),
+    )
+    .unwrap();
+    let per_decision = status["wall_time_s"].as_f64().unwrap() / 2000.0;
+    // Twice the steps, three repetitions two at a time: two rounds of twice the measured time.
+    let (_d, longer) = scenario_file(&GOOD.replace("Episodes(30)", "Steps(4000)"));
+    let o = rlrt_in(
+        dir.path(),
+        &[
+            "check",
+            longer.to_str().unwrap(),
+            "--reps",
+            "3",
+            "--jobs",
+            "2",
+        ],
+    );
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("time estimate: 3 repetition(s), 2 at a time")
+            && stdout.contains(&format!(
+                "{:.1} ms/decision over 1 earlier stage(s): 4000 decisions",
+                1e3 * per_decision
+            )),
+        "{stdout}"
+    );
+}

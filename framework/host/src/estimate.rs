@@ -67,10 +67,16 @@ impl Estimate {
 
     /// The estimate in a few lines, for a terminal.
     pub fn render(&self) -> String {
+        let unknown = self.unknown();
         let mut out = format!(
-            "time estimate: {} repetition(s), {} at a time: about {} ({} per repetition)\n",
+            "time estimate: {} repetition(s), {} at a time: {} {} ({} per repetition)\n",
             self.repetitions,
             self.jobs,
+            if unknown.is_empty() {
+                "about"
+            } else {
+                "at least"
+            },
             duration(self.total()),
             duration(self.per_repetition())
         );
@@ -82,7 +88,6 @@ impl Estimate {
                 s.basis
             );
         }
-        let unknown = self.unknown();
         if !unknown.is_empty() {
             out += &format!(
                 "  (no earlier run measured {}: not counted)\n",
@@ -95,7 +100,9 @@ impl Estimate {
 
 /// `1 h 05 min`, `12 min 03 s`, `4.2 s`.
 pub fn duration(seconds: f64) -> String {
-    let s = seconds.max(0.0).round() as u64;
+    // `+ 0.0` turns the −0.0 of an empty sum into 0.0.
+    let seconds = seconds.max(0.0) + 0.0;
+    let s = seconds.round() as u64;
     if seconds < 60.0 {
         format!("{seconds:.1} s")
     } else if s < 3600 {
@@ -360,6 +367,7 @@ mod tests {
         assert_eq!(e.total(), 30.0);
         assert_eq!(e.unknown(), ["b"]);
         assert_eq!(duration(4.24), "4.2 s");
+        assert_eq!(duration(-0.0), "0.0 s");
         assert_eq!(duration(723.0), "12 min 03 s");
         assert_eq!(duration(3900.0), "1 h 05 min");
     }

@@ -174,6 +174,11 @@ impl DqnAgent {
         &self.online
     }
 
+    /// The target Q-network.
+    pub fn target(&self) -> &QNetwork {
+        &self.target
+    }
+
     /// Env steps observed so far.
     pub fn env_steps(&self) -> u64 {
         self.env_steps

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rlrt_cartpole::{CartPole, CartPoleConfig};
 use rlrt_core::prelude::*;
 use rlrt_core::wrappers::{FrameStack, ObservationTransform};
-use rlrt_dqn::DqnConfig;
+use rlrt_dqn::{DqnConfig, ValueNetwork};
 
 /// A small, fast configuration that still learns from the first few hundred steps and wraps its
 /// replay ring.
@@ -294,4 +294,39 @@ fn stacked_float_observations_are_deduplicated_and_non_stacks_stored_whole() {
         })
         .is_err());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn values_come_from_the_network_the_config_names() {
+    let (obs_space, act) = cartpole_spaces();
+    let batch: Vec<Obs> = (0..5)
+        .map(|i| Obs::f32(&[4], vec![0.02 * i as f32, -0.1, 0.03, 0.2]))
+        .collect();
+    let max = |q: Vec<f32>| q.into_iter().fold(f32::NEG_INFINITY, f32::max) as f64;
+    for from in [ValueNetwork::Online, ValueNetwork::Target] {
+        let dir = temp_dir(&format!("values-from-{from:?}"));
+        let config = DqnConfig {
+            values_from: from,
+            ..small_config()
+        };
+        let mut agent = build(&config, &obs_space, &act, 3, &dir);
+        let mut env = CartPole::new(CartPoleConfig::default(), 0);
+        train_episodes(&mut agent, &mut env, 0, 20, &mut Trace::default());
+        let values = agent.values(&batch).unwrap().unwrap();
+        for (obs, v) in batch.iter().zip(&values) {
+            let x = obs.as_f32().unwrap();
+            let (online, target) = (
+                max(agent.online().q_values(x)),
+                max(agent.target().q_values(x)),
+            );
+            // After learning with τ = 0.01 the two networks differ.
+            assert_ne!(online, target);
+            let want = match from {
+                ValueNetwork::Online => online,
+                ValueNetwork::Target => target,
+            };
+            assert_eq!(*v, want);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -110,6 +110,32 @@ fn fit_writes_its_files_and_the_loaded_abstraction_encodes_to_mu() {
     assert_eq!(vae.vae().encode(&chw).0, latents[2]);
     let decoded = z.decode(&latents).unwrap().unwrap();
     assert_eq!(decoded[0].shape, vec![64, 64, 3]);
+    // `encode: Sample`: μ + σ·ε, seeded by the stage that loads it — near μ, never equal, and
+    // the same seed draws the same samples.
+    let sampling = VaeConfig {
+        encode: rlrt_vae::Encoding::Sample,
+        ..cfg.clone()
+    };
+    let sample = |seed: u64| {
+        let ctx = BuildContext { seed, ..build };
+        sampling
+            .load(&stage, &ctx)
+            .unwrap()
+            .encode(&frames)
+            .unwrap()
+    };
+    let (a, b, c) = (sample(1), sample(1), sample(2));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    let (logvar, mu) = (vae.vae().encode(&chw).1, &latents[2]);
+    for ((s, m), lv) in a[2].iter().zip(mu).zip(&logvar) {
+        assert_ne!(s, m);
+        // Within 6 σ of μ.
+        assert!(
+            (s - m).abs() <= 6.0 * (0.5 * lv).exp(),
+            "{s} vs μ {m}, log σ² {lv}"
+        );
+    }
     // A wrong latent size in the config is refused.
     assert!(rlrt_vae::VaeAbstraction::load(&stage.join("vae.safetensors"), 16).is_err());
     // Frames of another size are refused with the fix in the message.
