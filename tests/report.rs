@@ -1,5 +1,8 @@
 //! `rlrt report` through the real binary: a comparison of two agents × 3 repetitions on CartPole
-//! (`scenarios/compare-cartpole.ron`), its figures and tables checked against the metrics files.
+//! (`scenarios/compare-cartpole.ron`), its figures and tables checked against the metrics files;
+//! and hand-made run directories (`tests/fixtures/report-*`): labels that keep an LPSA and a DQN
+//! `ground` stage apart, pooling refused for different configurations, stages counted once,
+//! non-finite values left out, and the statistics recomputed here from first principles.
 
 mod common;
 
@@ -14,6 +17,8 @@ struct Metrics {
     wall_time_s: f64,
     env_time_s: f64,
     agent_time_s: f64,
+    /// The sum of the `frames` column, when episodes.csv has one.
+    frames: Option<f64>,
     last_eval: Option<f64>,
 }
 
@@ -28,9 +33,13 @@ fn columns(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 }
 
 fn column(path: &Path, name: &str) -> Vec<f64> {
+    optional_column(path, name).unwrap_or_else(|| panic!("{}: no `{name}`", path.display()))
+}
+
+fn optional_column(path: &Path, name: &str) -> Option<Vec<f64>> {
     let (header, rows) = columns(path);
-    let i = header.iter().position(|h| h == name).unwrap();
-    rows.iter().map(|r| r[i].parse().unwrap()).collect()
+    let i = header.iter().position(|h| h == name)?;
+    Some(rows.iter().map(|r| r[i].parse().unwrap()).collect())
 }
 
 fn metrics(stage_dir: &Path) -> Metrics {
@@ -42,6 +51,7 @@ fn metrics(stage_dir: &Path) -> Metrics {
         wall_time_s: *column(&ep, "wall_time_s").last().unwrap(),
         env_time_s: column(&ep, "env_time_s").iter().sum(),
         agent_time_s: column(&ep, "agent_time_s").iter().sum(),
+        frames: optional_column(&ep, "frames").map(|f| f.iter().sum()),
         last_eval: eval
             .exists()
             .then(|| column(&eval, "mean_return").last().copied())
@@ -55,6 +65,50 @@ fn mean(xs: &[f64]) -> f64 {
 
 fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+/// The exact two-sided sign-flip p-value of paired differences, by enumerating all 2ⁿ sign
+/// vectors: the share whose |Σ ±dᵢ| is at least the observed |Σ dᵢ|.
+fn sign_flip_p(d: &[f64]) -> f64 {
+    let observed = d.iter().sum::<f64>().abs();
+    let n = d.len();
+    let hits = (0..1u32 << n)
+        .filter(|mask| {
+            let s: f64 = (0..n)
+                .map(|i| if mask >> i & 1 == 1 { -d[i] } else { d[i] })
+                .sum();
+            s.abs() >= observed - 1e-9 * (1.0 + observed)
+        })
+        .count();
+    hits as f64 / (1u32 << n) as f64
+}
+
+/// The exact two-sided label-permutation p-value of |mean(x) − mean(y)|, by enumerating every
+/// way to choose which len(x) of the pooled values are "x".
+fn label_permutation_p(x: &[f64], y: &[f64]) -> (f64, u64) {
+    let pooled: Vec<f64> = x.iter().chain(y).copied().collect();
+    let stat = |xs: &[f64], ys: &[f64]| (mean(xs) - mean(ys)).abs();
+    let observed = stat(x, y);
+    let n = pooled.len();
+    let (mut hits, mut total) = (0u64, 0u64);
+    for mask in 0..1u32 << n {
+        if mask.count_ones() as usize != x.len() {
+            continue;
+        }
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for (i, v) in pooled.iter().enumerate() {
+            if mask >> i & 1 == 1 {
+                xs.push(*v)
+            } else {
+                ys.push(*v)
+            }
+        }
+        total += 1;
+        if stat(&xs, &ys) >= observed - 1e-9 * (1.0 + observed) {
+            hits += 1;
+        }
+    }
+    (hits as f64 / total as f64, total)
 }
 
 fn num(v: &Value) -> f64 {
@@ -192,8 +246,9 @@ fn sources(agent: &Value) -> Vec<PathBuf> {
 }
 
 /// Checks every agent's numbers in summary.json against `expected` (agent → its repetitions'
-/// stage directories), recomputed from the CSV files.
+/// stage directories), recomputed from the CSV files (no stage has an ActionRepeat).
 fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
+    let early = summary["early_episodes"].as_u64().unwrap() as usize;
     let agents = summary["agents"].as_array().unwrap();
     let names: Vec<&str> = agents.iter().map(|a| a["name"].as_str().unwrap()).collect();
     let want_names: Vec<&str> = expected.iter().map(|(n, _)| *n).collect();
@@ -219,6 +274,11 @@ fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
             })
             .collect();
         check_estimate(name, "final_return", &agent["final_return"], &finals);
+        let earlies: Vec<f64> = reps
+            .iter()
+            .map(|r| mean(&r.returns[..early.min(r.returns.len())]))
+            .collect();
+        check_estimate(name, "early_return", &agent["early_return"], &earlies);
         let evals: Vec<f64> = reps.iter().map(|r| r.last_eval.unwrap()).collect();
         check_estimate(
             name,
@@ -233,6 +293,24 @@ fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
         assert!(close(num(&t["env_steps"]), steps), "{name}: {t}");
         assert!(close(num(&t["wall_time_s"]), wall), "{name}: {t}");
         assert!(close(num(&t["steps_per_s"]), steps / wall), "{name}: {t}");
+        assert!(
+            close(num(&t["decisions_per_s"]), steps / wall),
+            "{name}: {t}"
+        );
+        // CartPole has no ActionRepeat: a frame per decision, from the `frames` column where
+        // episodes.csv has one.
+        let frames: f64 = reps.iter().map(|r| r.frames.unwrap_or(r.env_steps)).sum();
+        assert!(close(num(&t["frames"]), frames), "{name}: {t}");
+        assert!(close(num(&t["frames_per_s"]), frames / wall), "{name}: {t}");
+        let source = t["frames_source"].as_str().unwrap();
+        if reps.iter().all(|r| r.frames.is_some()) {
+            assert_eq!(source, "frames column", "{name}");
+        } else if reps.iter().all(|r| r.frames.is_none()) {
+            assert_eq!(
+                source, "decisions × 1 (no ActionRepeat in run.ron)",
+                "{name}"
+            );
+        }
         let component = |c: &str| {
             t["components"]
                 .as_array()
@@ -290,10 +368,47 @@ fn comparison_report_matches_the_metrics_files() {
     };
     check_summary(
         &summary,
-        &[("random", dirs("random")), ("dqn", dirs("dqn"))],
+        &[
+            ("compare-cartpole/random", dirs("random")),
+            ("compare-cartpole/dqn", dirs("dqn")),
+        ],
     );
     assert_eq!(summary["smooth"], 10);
     assert_eq!(summary["inputs"][0], run.to_str().unwrap());
+    for agent in summary["agents"].as_array().unwrap() {
+        assert_eq!(agent["scenario"], "compare-cartpole");
+        assert_eq!(
+            nums(&agent["seeds"]),
+            vec![0.0, 1.0, 2.0],
+            "rep-k ran seed k"
+        );
+    }
+    // Both agents ran seeds 0, 1, 2: the comparison is paired, its p-values exact over the
+    // 2³ sign vectors.
+    let c = &summary["comparisons"][0];
+    assert_eq!(
+        (c["a"].as_str(), c["b"].as_str()),
+        (
+            Some("compare-cartpole/random"),
+            Some("compare-cartpole/dqn")
+        )
+    );
+    assert_eq!(
+        (c["paired"].as_bool(), c["exact"].as_bool()),
+        (Some(true), Some(true))
+    );
+    assert_eq!(c["permutations"], 8);
+    for what in ["early_return", "auc", "final_return"] {
+        let (a, b) = (
+            nums(&summary["agents"][0][what]["per_repetition"]),
+            nums(&summary["agents"][1][what]["per_repetition"]),
+        );
+        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+        let got = &c[what];
+        assert_eq!(nums(&got["per_seed"]), d, "{what}");
+        assert!(close(num(&got["difference"]), mean(&d)), "{what}: {got}");
+        assert_eq!(num(&got["p_value"]), sign_flip_p(&d), "{what}: {got}");
+    }
 
     // The Markdown tables show the same numbers.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
@@ -333,7 +448,8 @@ fn comparison_report_matches_the_metrics_files() {
     );
 
     // Another run directory (one repetition, so stages sit directly in it, and a shorter DQN
-    // budget) pools with the first by stage name; --smooth and --out are honoured.
+    // budget): its DQN ran another configuration, so pooling it with the first is refused,
+    // naming the label, both directories and the difference.
     let single = tmp.path().join("single");
     run_scenario(
         &single,
@@ -347,6 +463,25 @@ fn comparison_report_matches_the_metrics_files() {
         ],
     );
     let pooled = tmp.path().join("pooled");
+    let o = rlrt(&[
+        "report",
+        run.to_str().unwrap(),
+        single.to_str().unwrap(),
+        "--out",
+        pooled.to_str().unwrap(),
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "agent `compare-cartpole/dqn`",
+            run.to_str().unwrap(),
+            single.to_str().unwrap(),
+            "stages[1].budget: Episodes(40) vs Episodes(20)",
+            "--pool-different",
+        ],
+    );
+    // With --pool-different the repetitions pool by label, with a warning; --smooth and --out
+    // are honoured.
     report(&[
         run.to_str().unwrap(),
         single.to_str().unwrap(),
@@ -354,6 +489,7 @@ fn comparison_report_matches_the_metrics_files() {
         pooled.to_str().unwrap(),
         "--smooth",
         "3",
+        "--pool-different",
     ]);
     let summary = read_json(&pooled.join("summary.json"));
     let with_single = |stage: &str| {
@@ -364,16 +500,26 @@ fn comparison_report_matches_the_metrics_files() {
     check_summary(
         &summary,
         &[
-            ("random", with_single("random")),
-            ("dqn", with_single("dqn")),
+            ("compare-cartpole/random", with_single("random")),
+            ("compare-cartpole/dqn", with_single("dqn")),
         ],
     );
     assert_eq!(summary["smooth"], 3);
+    assert_eq!(
+        nums(&summary["agents"][1]["seeds"]),
+        vec![0.0, 1.0, 2.0, 10.0]
+    );
     let warnings = summary["warnings"].to_string();
     assert!(
         warnings.contains("dqn") && warnings.contains("stops at 20"),
         "the shorter repetition is reported: {warnings}"
     );
+    assert!(
+        warnings.contains("--pool-different") && warnings.contains("stages[1].budget"),
+        "the pooled difference is reported: {warnings}"
+    );
+    // Seeds 0, 1, 2, 10 for both: still paired.
+    assert_eq!(summary["comparisons"][0]["paired"], true);
     for fig in [rlrt_report::FIG_EPISODES, rlrt_report::FIG_WALL_TIME] {
         check_figure(&pooled.join(fig), 2);
     }
@@ -429,4 +575,602 @@ fn report_errors_name_the_path_and_what_is_expected() {
         !empty.join("report").join("summary.json").exists(),
         "no partial report"
     );
+}
+
+/// A hand-made run directory under `tests/fixtures/`.
+fn fixture(path: &str) -> PathBuf {
+    common::root().join("tests/fixtures").join(path)
+}
+
+/// Copies the tree `from` to `to`.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dst = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &dst);
+        } else {
+            std::fs::copy(e.path(), dst).unwrap();
+        }
+    }
+}
+
+/// Runs `rlrt report ARGS`, expecting success; returns stdout and stderr.
+fn report_ok(args: &[&str]) -> (String, String) {
+    let mut all = vec!["report"];
+    all.extend_from_slice(args);
+    let o = rlrt(&all);
+    let (stdout, stderr) = text(&o);
+    assert!(
+        o.status.success(),
+        "rlrt report failed\nstdout:\n{stdout}\nstderr:\n{stderr}"
+    );
+    (stdout, stderr)
+}
+
+fn agent<'a>(summary: &'a Value, name: &str) -> &'a Value {
+    summary["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["name"] == name)
+        .unwrap_or_else(|| panic!("no agent `{name}` in {}", summary["agents"]))
+}
+
+fn names(summary: &Value) -> Vec<String> {
+    summary["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["name"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn an_lpsa_and_a_dqn_ground_stage_are_two_curves() {
+    // An lpsa-style run (stages frames, vae, abstract, ground shaped by LPSA; episodes.csv
+    // without the `frames` column) and a dqn-style run (its own `ground`, with `frames`); both
+    // ground stages have the same agent configuration.
+    let (lpsa, dqn) = (fixture("report-labels/lpsa"), fixture("report-labels/dqn"));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("report");
+    report_ok(&[
+        lpsa.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(
+        names(&summary),
+        ["lpsa/abstract", "lpsa/ground", "dqn/ground"],
+        "two distinct ground curves, never one"
+    );
+    for (name, dir) in [
+        ("lpsa/abstract", lpsa.join("abstract")),
+        ("lpsa/ground", lpsa.join("ground")),
+        ("dqn/ground", dqn.join("ground")),
+    ] {
+        let a = agent(&summary, name);
+        assert_eq!(sources(a), vec![dir.clone()], "{name}");
+        assert_eq!(a["repetitions"], 1, "{name}");
+        assert_eq!(nums(&a["seeds"]), vec![0.0], "{name}");
+        let m = metrics(&dir);
+        check_estimate(name, "auc", &a["auc"], &[mean(&m.returns)]);
+    }
+    assert_eq!(agent(&summary, "dqn/ground")["scenario"], "dqn");
+    assert_eq!(agent(&summary, "lpsa/ground")["stage"], "ground");
+    check_figure(&out.join(rlrt_report::FIG_EPISODES), 3);
+    check_figure(&out.join(rlrt_report::FIG_WALL_TIME), 3);
+
+    // Throughput in frames and decisions: from the column for dqn, from ActionRepeat(3) in
+    // run.ron for the older lpsa run.
+    let t = &agent(&summary, "dqn/ground")["throughput"];
+    let ep = dqn.join("ground/episodes.csv");
+    let frames: f64 = column(&ep, "frames").iter().sum();
+    let (steps, wall) = (
+        *column(&ep, "env_steps").last().unwrap(),
+        *column(&ep, "wall_time_s").last().unwrap(),
+    );
+    assert_eq!(t["frames_source"], "frames column");
+    assert!(
+        close(num(&t["frames"]), frames) && frames != 3.0 * steps,
+        "{t}"
+    );
+    assert!(close(num(&t["frames_per_s"]), frames / wall), "{t}");
+    assert!(close(num(&t["decisions_per_s"]), steps / wall), "{t}");
+    let t = &agent(&summary, "lpsa/ground")["throughput"];
+    let ep = lpsa.join("ground/episodes.csv");
+    let steps = *column(&ep, "env_steps").last().unwrap();
+    assert_eq!(
+        t["frames_source"],
+        "decisions × 3 (ActionRepeat in run.ron)"
+    );
+    assert!(close(num(&t["frames"]), 3.0 * steps), "{t}");
+    let shares: f64 = t["components"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| num(&c["share"]))
+        .sum();
+    assert!((shares - 1.0).abs() < 1e-6, "the time split is kept: {t}");
+
+    // The shaped stage's diagnostics: Σ F / |return| per episode, Σ F = shaped_return − return.
+    let shaped = agent(&summary, "lpsa/ground");
+    let rets = column(&ep, "return");
+    let f: Vec<f64> = column(&ep, "shaped_return")
+        .iter()
+        .zip(&rets)
+        .map(|(s, r)| s - r)
+        .collect();
+    let ratios: Vec<f64> = f.iter().zip(&rets).map(|(f, r)| f / r.abs()).collect();
+    let sh = &shaped["shaping"];
+    assert_eq!(sh["figure"], "shaping_ratio_lpsa_ground.png");
+    assert!(close(num(&sh["ratio"]["mean"]), mean(&ratios)), "{sh}");
+    assert!(
+        close(num(&sh["final_ratio"]["mean"]), *ratios.last().unwrap()),
+        "{sh}"
+    );
+    assert!(close(num(&sh["mean_shaping"]["mean"]), mean(&f)), "{sh}");
+    assert_eq!(sh["episodes_without_ratio"], 0);
+    assert!(
+        agent(&summary, "dqn/ground")["shaping"].is_null(),
+        "not shaped"
+    );
+    check_figure(&out.join("shaping_ratio_lpsa_ground.png"), 1);
+    let figures = summary["figures"].to_string();
+    assert!(
+        figures.contains("shaping_ratio_lpsa_ground.png"),
+        "{figures}"
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for needle in [
+        "## Shaping",
+        "[shaping_ratio_lpsa_ground.png](shaping_ratio_lpsa_ground.png)",
+        "| lpsa/ground − dqn/ground |",
+        "decisions × 3 (ActionRepeat in run.ron)",
+        "Frames/s",
+        "Decisions/s",
+    ] {
+        assert!(md.contains(needle), "summary.md lacks `{needle}`:\n{md}");
+    }
+    // Three agents, three pairs; one seed each, so paired with a single sign flip (p = 1).
+    let pairs: Vec<(String, String)> = summary["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["a"].as_str().unwrap().into(),
+                c["b"].as_str().unwrap().into(),
+            )
+        })
+        .collect();
+    assert_eq!(pairs.len(), 3, "{pairs:?}");
+    assert_eq!(summary["comparisons"][2]["final_return"]["p_value"], 1.0);
+}
+
+#[test]
+fn one_label_with_two_configurations_is_refused_unless_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    copy_tree(&fixture("report-labels/dqn"), &a);
+    copy_tree(&fixture("report-labels/dqn"), &b);
+    // Another learning rate, another seed and other numbers (so the stage is not the same one).
+    let ron = b.join("run.ron");
+    let scenario = std::fs::read_to_string(&ron).unwrap();
+    std::fs::write(
+        &ron,
+        scenario
+            .replace("learning_rate: 0.0004", "learning_rate: 1e-3")
+            .replace("seed: 0", "seed: 1"),
+    )
+    .unwrap();
+    let ep = b.join("ground/episodes.csv");
+    let csv = std::fs::read_to_string(&ep)
+        .unwrap()
+        .replace(",-60,", ",-61,");
+    std::fs::write(&ep, csv).unwrap();
+    let out = tmp.path().join("out");
+    let (a_s, b_s, out_s) = (
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+
+    let o = rlrt(&["report", a_s, b_s, "--out", out_s]);
+    assert_user_error(
+        &o,
+        &[
+            "agent `dqn/ground`",
+            a_s,
+            b_s,
+            "stages[2].agent.learning_rate: 0.0004 vs 0.001",
+            "--label",
+            "--pool-different",
+        ],
+    );
+    assert!(!out.join("summary.json").exists(), "no report");
+
+    // --pool-different pools them, with a warning naming the difference.
+    let (_, stderr) = report_ok(&[a_s, b_s, "--out", out_s, "--pool-different"]);
+    assert!(
+        stderr.contains("warning: agent `dqn/ground`: pooled")
+            && stderr.contains("learning_rate: 0.0004 vs 0.001"),
+        "{stderr}"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(names(&summary), ["dqn/ground"]);
+    assert_eq!(
+        nums(&agent(&summary, "dqn/ground")["seeds"]),
+        vec![0.0, 1.0]
+    );
+
+    // --label DIR=NAME keeps them apart instead.
+    let label = format!("{b_s}=dqn-fast");
+    report_ok(&[a_s, b_s, "--out", out_s, "--label", &label]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(names(&summary), ["dqn/ground", "dqn-fast/ground"]);
+    assert_eq!(agent(&summary, "dqn-fast/ground")["scenario"], "dqn-fast");
+    // Seeds 0 and 1: not the same set, so the comparison is unpaired.
+    assert_eq!(summary["comparisons"][0]["paired"], false);
+    assert_eq!(summary["comparisons"][0]["test"], "label permutation");
+
+    let missing = tmp.path().join("elsewhere");
+    let label = format!("{}=x", missing.display());
+    let o = rlrt(&["report", a_s, "--out", out_s, "--label", &label]);
+    assert_user_error(&o, &["--label", "is not one of the run directories given"]);
+    let o = rlrt(&["report", a_s, "--out", out_s, "--label", "no-equals-sign"]);
+    let (_, err) = text(&o);
+    assert!(!o.status.success() && err.contains("DIR=NAME"), "{err}");
+}
+
+#[test]
+fn a_stage_reached_twice_is_counted_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dqn = fixture("report-labels/dqn");
+    let out = tmp.path().join("out");
+    // The same directory twice.
+    let (_, stderr) = report_ok(&[
+        dqn.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr.contains("is the same stage as") && stderr.contains("counted once"),
+        "{stderr}"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(agent(&summary, "dqn/ground")["repetitions"], 1);
+
+    // A run whose ground stage the artifact cache linked from the first (hard links, as
+    // `rlrt run` restores a cached stage), under another directory name.
+    let linked = tmp.path().join("dqn-again");
+    copy_tree(&dqn, &linked);
+    let ep = linked.join("ground/episodes.csv");
+    std::fs::remove_file(&ep).unwrap();
+    std::fs::hard_link(dqn.join("ground/episodes.csv"), &ep).unwrap();
+    let (_, stderr) = report_ok(&[
+        dqn.to_str().unwrap(),
+        linked.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr.contains(&format!(
+            "{} is the same stage as {}",
+            linked.join("ground").display(),
+            dqn.join("ground").display()
+        )),
+        "{stderr}"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(names(&summary), ["dqn/ground"]);
+    assert_eq!(agent(&summary, "dqn/ground")["repetitions"], 1);
+    let steps = *column(&dqn.join("ground/episodes.csv"), "env_steps")
+        .last()
+        .unwrap();
+    assert_eq!(
+        num(&agent(&summary, "dqn/ground")["throughput"]["env_steps"]),
+        steps,
+        "the throughput counts the stage once"
+    );
+}
+
+/// Per-repetition early (first `k` episodes), AUC (all) and final (last 10 %, at least one)
+/// returns of the `train` stage of a fixture's repetitions, computed here.
+fn hand_numbers(run: &Path, k: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (mut early, mut auc, mut fin) = (Vec::new(), Vec::new(), Vec::new());
+    for rep in 0.. {
+        let ep = run.join(format!("rep-{rep}/train/episodes.csv"));
+        if !ep.exists() {
+            break;
+        }
+        let r = column(&ep, "return");
+        let last = ((r.len() as f64) / 10.0).ceil().max(1.0) as usize;
+        early.push(mean(&r[..k]));
+        auc.push(mean(&r));
+        fin.push(mean(&r[r.len() - last..]));
+    }
+    (early, auc, fin)
+}
+
+#[test]
+fn statistics_match_a_hand_made_data_set() {
+    // Three agents of 5 episodes per repetition: alpha and beta ran seeds 0–3 (paired),
+    // gamma seeds 10–12 (unpaired with both).
+    let (alpha, beta, gamma) = (
+        fixture("report-stats/alpha"),
+        fixture("report-stats/beta"),
+        fixture("report-stats/gamma"),
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let (stdout, _) = report_ok(&[
+        alpha.to_str().unwrap(),
+        beta.to_str().unwrap(),
+        gamma.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--early",
+        "2",
+        "--band",
+        "sd",
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(
+        names(&summary),
+        ["alpha/train", "beta/train", "gamma/train"]
+    );
+    assert_eq!(summary["early_episodes"], 2);
+    assert_eq!(summary["band"], "sd");
+    assert!(summary["band_method"]
+        .as_str()
+        .unwrap()
+        .contains("standard deviation"));
+
+    let numbers = [
+        hand_numbers(&alpha, 2),
+        hand_numbers(&beta, 2),
+        hand_numbers(&gamma, 2),
+    ];
+    // The fixture's numbers, written out: alpha's early returns are 11, 21, 6, 1.
+    assert_eq!(numbers[0].0, vec![11.0, 21.0, 6.0, 1.0]);
+    assert_eq!(numbers[2].2, vec![1.0, 3.0, 5.0]);
+    for (name, (early, auc, fin)) in ["alpha/train", "beta/train", "gamma/train"]
+        .iter()
+        .zip(&numbers)
+    {
+        let a = agent(&summary, name);
+        check_estimate(name, "early_return", &a["early_return"], early);
+        check_estimate(name, "auc", &a["auc"], auc);
+        check_estimate(name, "final_return", &a["final_return"], fin);
+    }
+    assert_eq!(
+        nums(&agent(&summary, "gamma/train")["seeds"]),
+        vec![10.0, 11.0, 12.0]
+    );
+
+    let comparison = |a: &str, b: &str| -> Value {
+        summary["comparisons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["a"] == a && c["b"] == b)
+            .unwrap_or_else(|| panic!("no {a} − {b}"))
+            .clone()
+    };
+    let metric = |n: &(Vec<f64>, Vec<f64>, Vec<f64>), what: &str| -> Vec<f64> {
+        match what {
+            "early_return" => n.0.clone(),
+            "auc" => n.1.clone(),
+            _ => n.2.clone(),
+        }
+    };
+    // alpha − beta, paired by seed: per-seed differences, their mean, the exact sign-flip
+    // p-value over all 2⁴ = 16 sign vectors.
+    let c = comparison("alpha/train", "beta/train");
+    assert_eq!(
+        (c["paired"].as_bool(), c["exact"].as_bool()),
+        (Some(true), Some(true))
+    );
+    assert_eq!(c["permutations"], 16);
+    assert_eq!(nums(&c["seeds"]), vec![0.0, 1.0, 2.0, 3.0]);
+    for (what, want_p) in [
+        ("early_return", 2.0 / 16.0),
+        ("final_return", 4.0 / 16.0),
+        ("auc", 8.0 / 16.0),
+    ] {
+        let d: Vec<f64> = metric(&numbers[0], what)
+            .iter()
+            .zip(metric(&numbers[1], what))
+            .map(|(a, b)| a - b)
+            .collect();
+        let got = &c[what];
+        let per_seed = nums(&got["per_seed"]);
+        assert!(
+            per_seed.iter().zip(&d).all(|(g, w)| close(*g, *w)),
+            "{what}: {per_seed:?} vs {d:?}"
+        );
+        assert!(close(num(&got["difference"]), mean(&d)), "{what}: {got}");
+        assert_eq!(
+            sign_flip_p(&d),
+            want_p,
+            "{what}: the hand-made data set's p-value"
+        );
+        assert_eq!(num(&got["p_value"]), want_p, "{what}: {got}");
+        let (lo, hi) = (num(&got["lo"]), num(&got["hi"]));
+        let (min, max) = d
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        assert!(
+            min - 1e-9 <= lo && lo <= mean(&d) && mean(&d) <= hi && hi <= max + 1e-9,
+            "{what}: {got}"
+        );
+    }
+    // The early differences are 1, 2, 3, 4, as the fixture was made.
+    assert_eq!(
+        nums(&c["early_return"]["per_seed"]),
+        vec![1.0, 2.0, 3.0, 4.0]
+    );
+
+    // alpha − gamma and beta − gamma, unpaired: the difference of the means and the exact
+    // label-permutation p-value over all C(7, 4) = 35 splits.
+    for (i, a, b) in [
+        (0, "alpha/train", "gamma/train"),
+        (1, "beta/train", "gamma/train"),
+    ] {
+        let c = comparison(a, b);
+        assert_eq!(
+            (c["paired"].as_bool(), c["exact"].as_bool()),
+            (Some(false), Some(true))
+        );
+        assert_eq!(c["permutations"], 35);
+        assert!(c["seeds"].is_null());
+        for what in ["early_return", "auc", "final_return"] {
+            let (x, y) = (metric(&numbers[i], what), metric(&numbers[2], what));
+            let got = &c[what];
+            assert!(
+                close(num(&got["difference"]), mean(&x) - mean(&y)),
+                "{a} {what}: {got}"
+            );
+            let (p, total) = label_permutation_p(&x, &y);
+            assert_eq!(total, 35);
+            assert!(
+                close(num(&got["p_value"]), p),
+                "{a} − {b} {what}: {got} vs p = {p}"
+            );
+            assert!(got["per_seed"].is_null());
+        }
+    }
+    // alpha's early returns are 11, 21, 6, 1 and gamma's 1, 3, 5 (sum 48): a split with sum s on
+    // alpha's side of 4 has mean difference (7s − 192) / 12, at least the observed 39/4 − 3 = 6.75
+    // in absolute value when s ≥ 39 or s ≤ 15. Gamma's side sums to at most 9 for {1, 1, 3},
+    // {1, 1, 5}, {1, 1, 6} and {1, 3, 5} (twice, either 1); alpha's to at most 15 for
+    // {1, 1, 3, 5}, {1, 1, 3, 6}, {1, 1, 5, 6} and {1, 3, 5, 6} (twice): 10 of the 35 splits.
+    assert_eq!(
+        num(&comparison("alpha/train", "gamma/train")["early_return"]["p_value"]),
+        10.0 / 35.0
+    );
+
+    // The default early window is 10 % of the fewest episodes (5), at least one.
+    let again = tmp.path().join("again");
+    report_ok(&[
+        alpha.to_str().unwrap(),
+        gamma.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    let s = read_json(&again.join("summary.json"));
+    assert_eq!(s["early_episodes"], 1);
+    assert_eq!(s["band"], "ci95");
+    check_estimate(
+        "alpha",
+        "early_return",
+        &agent(&s, "alpha/train")["early_return"],
+        &hand_numbers(&alpha, 1).0,
+    );
+
+    // Every figure says its smoothing and band (the subtitle), drawn for the three agents.
+    check_figure(&out.join(rlrt_report::FIG_EPISODES), 3);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("## Comparisons")
+            && md.contains("| alpha/train − beta/train | paired by seed (4) |"),
+        "{md}"
+    );
+    assert!(md.contains("mean ± one sample standard deviation"), "{md}");
+    assert!(
+        stdout.contains("alpha/train − beta/train (paired)"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn non_finite_values_are_left_out_with_a_warning() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("dqn");
+    copy_tree(&fixture("report-labels/dqn"), &run);
+    let ep = run.join("ground/episodes.csv");
+    let csv = std::fs::read_to_string(&ep).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    // Line 3 (episode 2) gets an infinite return, line 5 (episode 4) a NaN one.
+    let mut edited: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    edited[2] = edited[2].replacen(",-55,", ",inf,", 1);
+    edited[4] = edited[4].replacen(",-50,", ",NaN,", 1);
+    std::fs::write(&ep, edited.join("\n") + "\n").unwrap();
+    let out = tmp.path().join("out");
+    let (_, stderr) = report_ok(&[run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(
+        stderr.contains(&format!("warning: {}", ep.display()))
+            && stderr.contains("line 3 (`return` = inf)")
+            && stderr.contains("line 5 (`return` = NaN)"),
+        "{stderr}"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    let a = agent(&summary, "dqn/ground");
+    assert_eq!(nums(&a["episodes_per_repetition"]), vec![4.0]);
+    let finite: Vec<f64> = [-60.0, -58.0, -52.0, -48.0].to_vec();
+    check_estimate("dqn/ground", "auc", &a["auc"], &[mean(&finite)]);
+    assert!(summary["warnings"]
+        .to_string()
+        .contains("line 3 (`return` = inf)"));
+    check_figure(&out.join(rlrt_report::FIG_EPISODES), 1);
+
+    // Every return NaN: nothing remains, and the report fails saying why.
+    let header = lines[0];
+    let all_nan: Vec<String> = std::iter::once(header.to_string())
+        .chain(lines[1..].iter().map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells[3] = "NaN";
+            cells.join(",")
+        }))
+        .collect();
+    std::fs::write(&ep, all_nan.join("\n") + "\n").unwrap();
+    let empty_out = tmp.path().join("none");
+    let o = rlrt(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        empty_out.to_str().unwrap(),
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "no episodes to report",
+            "non-finite value (NaN or inf)",
+            "line 2 (`return` = NaN)",
+        ],
+    );
+    assert!(!empty_out.join("summary.json").exists());
+}
+
+#[test]
+fn report_help_explains_every_flag() {
+    let o = rlrt(&["report", "--help"]);
+    let (stdout, _) = text(&o);
+    assert!(o.status.success(), "{stdout}");
+    for flag in [
+        "--out",
+        "--smooth",
+        "--bootstrap",
+        "--seed",
+        "--early <K>",
+        "--band",
+        "ci95",
+        "sd",
+        "--label <DIR=NAME>",
+        "--pool-different",
+        "shaping_ratio_<label>.png",
+        "<scenario>/<stage>",
+    ] {
+        assert!(
+            stdout.contains(flag),
+            "`rlrt report --help` lacks `{flag}`:\n{stdout}"
+        );
+    }
 }

@@ -1,18 +1,29 @@
 //! `rlrt report`: figures and summary tables from run directories.
 
-use anyhow::Result;
-use clap::Args;
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// The band drawn around each mean curve.
+#[derive(Clone, Copy, ValueEnum)]
+enum Band {
+    /// The 95 % Student-t confidence interval of the mean over repetitions.
+    Ci95,
+    /// The mean ± one sample standard deviation over repetitions.
+    Sd,
+}
 
 /// Arguments of `rlrt report`.
 #[derive(Args)]
 #[command(
-    after_help = "Writes return_vs_episodes.png, return_vs_wall_time.png, eval_return_vs_episodes.png (when eval.csv exists), summary.md and summary.json.\n\nExamples:\n  rlrt report runs/compare-cartpole-20261212-101500\n  rlrt report runs/a runs/b --out figures --smooth 20"
+    after_help = "Writes return_vs_episodes.png, return_vs_wall_time.png, eval_return_vs_episodes.png (when eval.csv has at least two evaluations), shaping_ratio_<label>.png per shaped agent (`/` in the label written `_`), summary.md and summary.json.\n\n\
+Agents are labelled <scenario>/<stage> (the scenario's `name` in run.ron, else its file name), so the `ground` stages of an lpsa and a dqn run are two curves. Repetitions of one label are pooled only if their stage entry in run.ron and the env are equal; a stage reached twice (the same directory, or a stage reused from the artifact cache) is counted once. Summaries give per agent the early, final and AUC returns with 95 % bootstrap intervals, and for every pair of agents the difference A − B with an interval and a permutation-test p-value (paired by seed when both ran the same seeds).\n\n\
+Examples:\n  rlrt report runs/compare-cartpole-20261212-101500\n  rlrt report runs/a runs/b --out figures --smooth 20 --band sd\n  rlrt report runs/lpsa-1 runs/lpsa-2 --label runs/lpsa-2=lpsa-big-vae"
 )]
 pub struct ReportArgs {
-    /// Run directories (written by `rlrt run`). Curves are keyed by stage name; repetitions of
-    /// a stage name are pooled across directories.
+    /// Run directories (written by `rlrt run`). Curves are keyed by `<scenario>/<stage>`;
+    /// repetitions of one label are pooled across directories when their configurations agree.
     #[arg(required = true, value_name = "RUN_DIR")]
     run_dirs: Vec<PathBuf>,
     /// Output directory (default: the first run directory's `report/`).
@@ -21,12 +32,40 @@ pub struct ReportArgs {
     /// Moving-average window of the training curves, in episodes.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     smooth: u64,
-    /// Bootstrap resamples per confidence interval.
+    /// Bootstrap resamples per confidence interval; also the most rearrangements a permutation
+    /// test enumerates exactly (beyond that it draws this many at random).
     #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..))]
     bootstrap: u64,
-    /// Seed of the bootstrap (the same inputs and seed give the same intervals).
+    /// Seed of the bootstrap and of the random permutations (the same inputs and seed give the
+    /// same numbers).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Episodes the early return averages (default: 10 % of the fewest episodes any
+    /// repetition of any agent ran, at least 1).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    early: Option<u64>,
+    /// The band around each mean curve on the figures (its kind is written on every figure).
+    #[arg(long, value_enum, default_value = "ci95")]
+    band: Band,
+    /// Use NAME instead of DIR's scenario name in its agents' labels (`NAME/<stage>`), e.g. to
+    /// keep two runs of one scenario apart. Repeatable; DIR must be one of the run directories.
+    #[arg(long = "label", value_name = "DIR=NAME", value_parser = parse_label)]
+    labels: Vec<(PathBuf, String)>,
+    /// Pool repetitions of one label even when their configurations differ (each difference is
+    /// reported as a warning); without it such a report is refused.
+    #[arg(long)]
+    pool_different: bool,
+}
+
+/// `DIR=NAME` (split at the last `=`).
+fn parse_label(s: &str) -> Result<(PathBuf, String), String> {
+    let (dir, name) = s
+        .rsplit_once('=')
+        .ok_or_else(|| format!("`{s}` is not DIR=NAME"))?;
+    if dir.is_empty() || name.is_empty() {
+        return Err(format!("`{s}`: both DIR and NAME must be non-empty"));
+    }
+    Ok((PathBuf::from(dir), name.to_string()))
 }
 
 /// `rlrt report`.
@@ -41,20 +80,46 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         smooth: args.smooth as usize,
         bootstrap: args.bootstrap as usize,
         seed: args.seed,
+        early: args
+            .early
+            .map(usize::try_from)
+            .transpose()
+            .context("--early is too large")?,
+        band: match args.band {
+            Band::Ci95 => rlrt_report::curves::BandKind::Ci95,
+            Band::Sd => rlrt_report::curves::BandKind::Sd,
+        },
+        labelling: rlrt_report::agents::Labelling {
+            names: args.labels,
+            pool_different: args.pool_different,
+        },
     })?;
     for w in &summary.warnings {
         eprintln!("warning: {w}");
     }
     for a in &summary.agents {
         println!(
-            "{}: {} repetition(s), final return {:.2} [{:.2}, {:.2}], AUC {:.2}, {:.0} env steps/s",
+            "{}: {} repetition(s), final return {:.2} [{:.2}, {:.2}], AUC {:.2}, {:.0} env steps/s, {:.0} frames/s",
             a.name,
             a.repetitions,
             a.final_return.mean,
             a.final_return.lo,
             a.final_return.hi,
             a.auc.mean,
-            a.throughput.steps_per_s
+            a.throughput.steps_per_s,
+            a.throughput.frames_per_s
+        );
+    }
+    for c in &summary.comparisons {
+        println!(
+            "{} − {} ({}): final return {:.2} [{:.2}, {:.2}], p = {:.4}",
+            c.a,
+            c.b,
+            if c.paired { "paired" } else { "unpaired" },
+            c.final_return.difference,
+            c.final_return.lo,
+            c.final_return.hi,
+            c.final_return.p_value
         );
     }
     println!(

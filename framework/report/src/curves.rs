@@ -1,31 +1,87 @@
 //! Learning curves over repetitions: per agent, the mean of the (smoothed) training return with
-//! a 95 % Student-t band at each episode and on a common wall-time grid, and the same for
-//! greedy evaluations.
+//! a band (a 95 % Student-t interval or ±1 SD over repetitions) at each episode and on a common
+//! wall-time grid, and the same for greedy evaluations.
 
+use crate::agents::Agent;
 use crate::data::StageRun;
 use crate::stats;
 
 /// Points on the wall-time grid of [`AgentCurves::by_wall_time`].
 pub const TIME_GRID_POINTS: usize = 200;
 
-/// A mean curve with a confidence band: `mean[i]`, `lo[i]`, `hi[i]` at `x[i]`.
+/// What the band around a mean curve shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BandKind {
+    /// The 95 % Student-t confidence interval of the mean over repetitions.
+    #[default]
+    Ci95,
+    /// The mean ± one sample standard deviation over repetitions.
+    Sd,
+}
+
+impl BandKind {
+    /// The band's name on the command line and in `summary.json`: `ci95` or `sd`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BandKind::Ci95 => "ci95",
+            BandKind::Sd => "sd",
+        }
+    }
+
+    /// The band in words, for figures and `summary.md` (`95 % CI`, `±1 SD`).
+    pub fn words(self) -> &'static str {
+        match self {
+            BandKind::Ci95 => "95 % CI",
+            BandKind::Sd => "±1 SD",
+        }
+    }
+
+    /// How the band is computed, in a sentence's worth of words.
+    pub fn method(self) -> &'static str {
+        match self {
+            BandKind::Ci95 => "Student-t 95 % interval of the mean over repetitions at each point",
+            BandKind::Sd => "mean ± one sample standard deviation over repetitions at each point",
+        }
+    }
+
+    fn interval(self, values: &[f64]) -> Option<stats::Interval> {
+        match self {
+            BandKind::Ci95 => stats::t_interval(values),
+            BandKind::Sd => stats::sd_interval(values),
+        }
+    }
+}
+
+/// A mean curve with a band: `mean[i]`, `lo[i]`, `hi[i]` at `x[i]`.
 #[derive(Debug, Clone, Default)]
 pub struct Band {
     /// The x values (increasing).
     pub x: Vec<f64>,
     /// The mean over repetitions at each x.
     pub mean: Vec<f64>,
-    /// Lower bound of the 95 % t-interval at each x (the mean when there is one repetition).
+    /// Lower bound of the band at each x (the mean when there is one repetition).
     pub lo: Vec<f64>,
-    /// Upper bound of the 95 % t-interval at each x.
+    /// Upper bound of the band at each x.
     pub hi: Vec<f64>,
     /// The number of repetitions behind every point.
     pub repetitions: usize,
+    /// What the band shows.
+    pub kind: BandKind,
 }
 
 impl Band {
-    fn push(&mut self, x: f64, values: &[f64]) {
-        if let Some(ci) = stats::t_interval(values) {
+    /// An empty band of `kind` over `repetitions` repetitions.
+    pub fn new(kind: BandKind, repetitions: usize) -> Band {
+        Band {
+            repetitions,
+            kind,
+            ..Band::default()
+        }
+    }
+
+    /// Adds the point at `x` for the repetitions' `values` (none when `values` is empty).
+    pub fn push(&mut self, x: f64, values: &[f64]) {
+        if let Some(ci) = self.kind.interval(values) {
             self.x.push(x);
             self.mean.push(ci.mean);
             self.lo.push(ci.lo);
@@ -42,7 +98,7 @@ impl Band {
 /// One agent's curves.
 #[derive(Debug, Clone)]
 pub struct AgentCurves {
-    /// The agent (stage) name.
+    /// The agent's label.
     pub name: String,
     /// Smoothed training return vs episode, up to the shortest repetition's episode count.
     pub by_episode: Band,
@@ -54,9 +110,13 @@ pub struct AgentCurves {
     pub eval_by_episode: Band,
 }
 
-/// Computes an agent's curves from its repetitions, smoothing returns with a trailing moving
+/// Computes an agent's curves (bands of `kind`), smoothing returns with a trailing moving
 /// average of `smooth` episodes.
-pub fn agent_curves(name: &str, reps: &[StageRun], smooth: usize) -> AgentCurves {
+pub fn agent_curves(agent: &Agent, smooth: usize, kind: BandKind) -> AgentCurves {
+    curves_of(&agent.label, &agent.reps, smooth, kind)
+}
+
+fn curves_of(name: &str, reps: &[StageRun], smooth: usize, kind: BandKind) -> AgentCurves {
     let smoothed: Vec<Vec<f64>> = reps
         .iter()
         .map(|r| {
@@ -65,20 +125,14 @@ pub fn agent_curves(name: &str, reps: &[StageRun], smooth: usize) -> AgentCurves
         })
         .collect();
 
-    let mut by_episode = Band {
-        repetitions: reps.len(),
-        ..Band::default()
-    };
+    let mut by_episode = Band::new(kind, reps.len());
     let common = smoothed.iter().map(Vec::len).min().unwrap_or(0);
     for i in 0..common {
         let values: Vec<f64> = smoothed.iter().map(|s| s[i]).collect();
         by_episode.push(reps[0].episodes[i].episode, &values);
     }
 
-    let mut by_wall_time = Band {
-        repetitions: reps.len(),
-        ..Band::default()
-    };
+    let mut by_wall_time = Band::new(kind, reps.len());
     let first = reps
         .iter()
         .filter_map(|r| r.episodes.first().map(|e| e.wall_time_s))
@@ -106,10 +160,7 @@ pub fn agent_curves(name: &str, reps: &[StageRun], smooth: usize) -> AgentCurves
     }
 
     let with_evals: Vec<&StageRun> = reps.iter().filter(|r| !r.evals.is_empty()).collect();
-    let mut eval_by_episode = Band {
-        repetitions: with_evals.len(),
-        ..Band::default()
-    };
+    let mut eval_by_episode = Band::new(kind, with_evals.len());
     let common = with_evals.iter().map(|r| r.evals.len()).min().unwrap_or(0);
     for i in 0..common {
         let values: Vec<f64> = with_evals.iter().map(|r| r.evals[i].mean_return).collect();
@@ -148,6 +199,8 @@ mod tests {
                     env_steps: 10.0 * (i + 1) as f64,
                     wall_time_s: dt * (i + 1) as f64,
                     ret: r,
+                    shaped_return: None,
+                    frames: None,
                     env_time_s: None,
                     shaper_time_s: None,
                     agent_time_s: None,
@@ -159,13 +212,16 @@ mod tests {
                 wall_time_s: 2.0 * dt,
                 mean_return: rets[1],
             }],
+            shaping_log: None,
+            provenance: Default::default(),
+            fingerprint: 0,
         }
     }
 
     #[test]
     fn episode_curve_is_the_mean_of_smoothed_returns_over_the_common_range() {
         let reps = [run(&[1.0, 3.0, 5.0], 1.0), run(&[3.0, 5.0, 7.0, 9.0], 1.0)];
-        let c = agent_curves("a", &reps, 2);
+        let c = curves_of("a", &reps, 2, BandKind::Ci95);
         // Smoothed: [1, 2, 4] and [3, 4, 6, 8]; common range 3 episodes.
         assert_eq!(c.by_episode.x, vec![1.0, 2.0, 3.0]);
         assert_eq!(c.by_episode.mean, vec![2.0, 3.0, 5.0]);
@@ -179,11 +235,21 @@ mod tests {
     fn wall_time_curve_uses_the_common_time_range() {
         // Episodes end at 1, 2, 3 s and at 0.5, 1.0, 1.5, 2.0 s: the grid runs from 1 to 2 s.
         let reps = [run(&[1.0, 3.0, 5.0], 1.0), run(&[3.0, 5.0, 7.0, 9.0], 0.5)];
-        let c = agent_curves("a", &reps, 1);
+        let c = curves_of("a", &reps, 1, BandKind::Ci95);
         let w = &c.by_wall_time;
         assert_eq!(w.x.len(), TIME_GRID_POINTS);
         assert_eq!((w.x[0], *w.x.last().unwrap()), (1.0, 2.0));
         // At 1 s: 1 and 5 → 3; at 2 s: 3 and 9 → 6.
         assert_eq!((w.mean[0], *w.mean.last().unwrap()), (3.0, 6.0));
+    }
+
+    #[test]
+    fn sd_bands_are_one_standard_deviation_wide() {
+        let reps = [run(&[1.0, 3.0], 1.0), run(&[3.0, 7.0], 1.0)];
+        let c = curves_of("a", &reps, 1, BandKind::Sd);
+        let b = &c.by_episode;
+        let s = stats::sample_std(&[3.0, 7.0]);
+        assert_eq!((b.mean[1], b.lo[1], b.hi[1]), (5.0, 5.0 - s, 5.0 + s));
+        assert_eq!(b.kind, BandKind::Sd);
     }
 }

@@ -1,25 +1,36 @@
-//! Reading run directories: which repetitions and Train stages they hold, and their
-//! `episodes.csv` / `eval.csv` tables.
+//! Reading run directories: which repetitions and Train stages they hold, with what seed and
+//! configuration, and their `episodes.csv` / `eval.csv` tables.
 //!
 //! A run directory (written by `rlrt run`) holds `run.ron` and `meta.json`; with one repetition
-//! its stages are `RUN_DIR/<stage>/`, with several they are `RUN_DIR/rep-<k>/<stage>/`. A Train
-//! stage is a stage directory with an `episodes.csv`.
+//! its stages are `RUN_DIR/<stage>/`, with several they are `RUN_DIR/rep-<k>/<stage>/`, and
+//! repetition k ran with seed `seed + k` (`seed` from `run.ron`). A Train stage is a stage
+//! directory with an `episodes.csv`. Rows with a non-finite number (`inf`, `NaN`) in a column
+//! the report uses are left out, with a warning naming the file and line.
 
+use crate::config;
 use anyhow::{bail, Context, Result};
-use std::collections::HashMap;
+use serde_json::Value;
+use std::hash::Hasher;
 use std::path::{Path, PathBuf};
+
+/// Rows named one by one in a warning about left-out rows; the rest are counted.
+const NAMED_ROWS: usize = 5;
 
 /// One training episode (a row of `episodes.csv`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {
     /// Episode number (1-based, cumulative within the stage).
     pub episode: f64,
-    /// Env steps done by the end of the episode (cumulative).
+    /// Env steps (agent decisions) done by the end of the episode (cumulative).
     pub env_steps: f64,
     /// Wall time by the end of the episode, seconds since the stage started (cumulative).
     pub wall_time_s: f64,
     /// The episode's (unshaped) return.
     pub ret: f64,
+    /// The episode's return with the shaping rewards, when the stage has a shaper.
+    pub shaped_return: Option<f64>,
+    /// Env frames of the episode (decisions × action repeat), when recorded.
+    pub frames: Option<f64>,
     /// Seconds spent stepping the env during the episode, when recorded.
     pub env_time_s: Option<f64>,
     /// Seconds spent in the shaper during the episode, when recorded.
@@ -41,17 +52,44 @@ pub struct Evaluation {
     pub mean_return: f64,
 }
 
+/// Where a Train stage came from: its run directory, scenario, seed and configuration.
+#[derive(Debug, Clone, Default)]
+pub struct Provenance {
+    /// The run directory, as given.
+    pub run_dir: PathBuf,
+    /// The scenario's name: `name` in `run.ron`, else the file stem of `scenario_file` in
+    /// `meta.json`, else the run directory's name.
+    pub scenario: String,
+    /// The repetition's seed, when `run.ron` (or `meta.json`) records the run's seed.
+    pub seed: Option<u64>,
+    /// The stage's position in `run.ron`'s `stages`.
+    pub stage_index: Option<usize>,
+    /// The stage's entry in `run.ron` (see [`config`]); `None` when `run.ron` lacks it.
+    pub stage_config: Option<Value>,
+    /// The scenario's `env` entry.
+    pub env_config: Option<Value>,
+    /// Env frames per decision from the stage's view (`ActionRepeat(n)`; 1 without one).
+    pub action_repeat: u64,
+}
+
 /// The metrics of one Train stage in one repetition.
 #[derive(Debug, Clone)]
 pub struct StageRun {
-    /// The stage's name (the agent's name in a report).
+    /// The stage's name.
     pub stage: String,
     /// The stage directory.
     pub dir: PathBuf,
-    /// `episodes.csv`, in order.
+    /// `episodes.csv`, in order, without rows left out for non-finite values.
     pub episodes: Vec<Episode>,
     /// `eval.csv`, in order (empty when the stage has none).
     pub evals: Vec<Evaluation>,
+    /// `shaping.csv`'s `episode` and `shaping` (Σ F) columns, when the stage has one.
+    pub shaping_log: Option<Vec<(f64, f64)>>,
+    /// Where it came from.
+    pub provenance: Provenance,
+    /// A hash of `episodes.csv`'s bytes: a stage reused from the artifact cache (hard-linked
+    /// or copied) has the same one as the stage it was stored from.
+    pub fingerprint: u64,
 }
 
 /// A parsed CSV table: header and rows of optional numbers (an empty cell is `None`).
@@ -61,6 +99,10 @@ pub struct Table {
     pub header: Vec<String>,
     /// Rows, one cell per column.
     pub rows: Vec<Vec<Option<f64>>>,
+    /// The line of the file each row starts on (the header is line 1).
+    pub lines: Vec<u64>,
+    /// A hash of the file's bytes.
+    pub fingerprint: u64,
 }
 
 impl Table {
@@ -74,46 +116,55 @@ impl Table {
             )
         })
     }
+
+    /// Index of column `name`, when the table has it.
+    pub fn optional(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
 }
 
 /// Reads a CSV file of numbers with a header line. Empty cells are `None`; anything else must
-/// parse as a number. Errors name the file and the line.
+/// parse as a number (`inf` and `NaN` do). Errors name the file and the line.
 pub fn read_table(path: &Path) -> Result<Table> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let Some(first) = lines.next() else {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    hasher.write(&bytes);
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes.as_slice());
+    let header: Vec<String> = reader
+        .headers()
+        .with_context(|| format!("reading {}", path.display()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    if header.is_empty() {
         bail!("{} is empty: expected a header line", path.display())
-    };
-    let header: Vec<String> = first.split(',').map(|s| s.trim().to_string()).collect();
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != header.len() {
+    }
+    let (mut rows, mut lines) = (Vec::new(), Vec::new());
+    for record in reader.records() {
+        let record = record.with_context(|| format!("reading {}", path.display()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() != header.len() {
             bail!(
-                "{} line {}: {} cells, but the header has {} columns",
+                "{} line {line}: {} cells, but the header has {} columns",
                 path.display(),
-                i + 2,
-                cells.len(),
+                record.len(),
                 header.len()
             );
         }
-        let row = cells
+        let row = record
             .iter()
             .enumerate()
             .map(|(c, cell)| {
-                let cell = cell.trim();
                 if cell.is_empty() {
                     Ok(None)
                 } else {
                     cell.parse::<f64>().map(Some).with_context(|| {
                         format!(
-                            "{} line {}: `{cell}` in column `{}` is not a number",
+                            "{} line {line}: `{cell}` in column `{}` is not a number",
                             path.display(),
-                            i + 2,
                             header[c]
                         )
                     })
@@ -121,69 +172,157 @@ pub fn read_table(path: &Path) -> Result<Table> {
             })
             .collect::<Result<Vec<_>>>()?;
         rows.push(row);
+        lines.push(line);
     }
-    Ok(Table { header, rows })
-}
-
-fn required(path: &Path, table: &Table, row: usize, col: usize) -> Result<f64> {
-    table.rows[row][col].with_context(|| {
-        format!(
-            "{} line {}: column `{}` is empty",
-            path.display(),
-            row + 2,
-            table.header[col]
-        )
+    Ok(Table {
+        header,
+        rows,
+        lines,
+        fingerprint: hasher.finish(),
     })
 }
 
-/// Reads `episodes.csv`.
-pub fn read_episodes(path: &Path) -> Result<Vec<Episode>> {
+/// The rows of a table left out for non-finite values, for one warning per file.
+struct LeftOut<'a> {
+    path: &'a Path,
+    rows: Vec<String>,
+}
+
+impl<'a> LeftOut<'a> {
+    fn new(path: &'a Path) -> Self {
+        LeftOut {
+            path,
+            rows: Vec::new(),
+        }
+    }
+
+    /// The finite value of a required cell; `None` (and the row noted) when it is not finite;
+    /// an error when it is empty.
+    fn required(&mut self, t: &Table, row: usize, col: usize) -> Result<Option<f64>> {
+        let v = t.rows[row][col].with_context(|| {
+            format!(
+                "{} line {}: column `{}` is empty",
+                self.path.display(),
+                t.lines[row],
+                t.header[col]
+            )
+        })?;
+        if v.is_finite() {
+            Ok(Some(v))
+        } else {
+            self.rows
+                .push(format!("line {} (`{}` = {v})", t.lines[row], t.header[col]));
+            Ok(None)
+        }
+    }
+
+    fn warn(self, warnings: &mut Vec<String>) {
+        if self.rows.is_empty() {
+            return;
+        }
+        let more = self.rows.len().saturating_sub(NAMED_ROWS);
+        let mut named = self.rows[..self.rows.len().min(NAMED_ROWS)].join(", ");
+        if more > 0 {
+            named += &format!(" and {more} more");
+        }
+        warnings.push(format!(
+            "{}: {} row(s) with a non-finite value left out: {named}",
+            self.path.display(),
+            self.rows.len()
+        ));
+    }
+}
+
+/// A finite optional cell (a non-finite one reads as missing).
+fn finite(t: &Table, row: usize, col: Option<usize>) -> Option<f64> {
+    col.and_then(|c| t.rows[row][c]).filter(|v| v.is_finite())
+}
+
+/// Reads `episodes.csv`, leaving out rows whose episode, env steps, wall time or return is not
+/// finite (with a warning in `warnings`); returns the episodes and the file's fingerprint.
+pub fn read_episodes(path: &Path, warnings: &mut Vec<String>) -> Result<(Vec<Episode>, u64)> {
     let t = read_table(path)?;
     let [episode, env_steps, wall, ret] =
         ["episode", "env_steps", "wall_time_s", "return"].map(|c| t.column(path, c));
-    let (episode, env_steps, wall, ret) = (episode?, env_steps?, wall?, ret?);
-    let optional = |name: &str| t.header.iter().position(|h| h == name);
-    let (env_t, shaper_t, agent_t) = (
-        optional("env_time_s"),
-        optional("shaper_time_s"),
-        optional("agent_time_s"),
-    );
-    (0..t.rows.len())
-        .map(|r| {
-            Ok(Episode {
-                episode: required(path, &t, r, episode)?,
-                env_steps: required(path, &t, r, env_steps)?,
-                wall_time_s: required(path, &t, r, wall)?,
-                ret: required(path, &t, r, ret)?,
-                env_time_s: env_t.and_then(|c| t.rows[r][c]),
-                shaper_time_s: shaper_t.and_then(|c| t.rows[r][c]),
-                agent_time_s: agent_t.and_then(|c| t.rows[r][c]),
-            })
-        })
-        .collect()
+    let required = [episode?, env_steps?, wall?, ret?];
+    let optional = [
+        "shaped_return",
+        "frames",
+        "env_time_s",
+        "shaper_time_s",
+        "agent_time_s",
+    ]
+    .map(|c| t.optional(c));
+    let mut left_out = LeftOut::new(path);
+    let mut episodes = Vec::with_capacity(t.rows.len());
+    'rows: for r in 0..t.rows.len() {
+        let mut v = [0.0; 4];
+        for (slot, &col) in v.iter_mut().zip(&required) {
+            match left_out.required(&t, r, col)? {
+                Some(x) => *slot = x,
+                None => continue 'rows,
+            }
+        }
+        let [shaped_return, frames, env_time_s, shaper_time_s, agent_time_s] =
+            optional.map(|c| finite(&t, r, c));
+        episodes.push(Episode {
+            episode: v[0],
+            env_steps: v[1],
+            wall_time_s: v[2],
+            ret: v[3],
+            shaped_return,
+            frames,
+            env_time_s,
+            shaper_time_s,
+            agent_time_s,
+        });
+    }
+    left_out.warn(warnings);
+    Ok((episodes, t.fingerprint))
 }
 
-/// Reads `eval.csv`.
-pub fn read_evals(path: &Path) -> Result<Vec<Evaluation>> {
+/// Reads `eval.csv`, leaving out rows with a non-finite number (with a warning).
+pub fn read_evals(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<Evaluation>> {
     let t = read_table(path)?;
     let [episode, env_steps, wall, mean] =
         ["episode", "env_steps", "wall_time_s", "mean_return"].map(|c| t.column(path, c));
-    let (episode, env_steps, wall, mean) = (episode?, env_steps?, wall?, mean?);
-    (0..t.rows.len())
-        .map(|r| {
-            Ok(Evaluation {
-                episode: required(path, &t, r, episode)?,
-                env_steps: required(path, &t, r, env_steps)?,
-                wall_time_s: required(path, &t, r, wall)?,
-                mean_return: required(path, &t, r, mean)?,
-            })
-        })
-        .collect()
+    let cols = [episode?, env_steps?, wall?, mean?];
+    let mut left_out = LeftOut::new(path);
+    let mut evals = Vec::with_capacity(t.rows.len());
+    'rows: for r in 0..t.rows.len() {
+        let mut v = [0.0; 4];
+        for (slot, &col) in v.iter_mut().zip(&cols) {
+            match left_out.required(&t, r, col)? {
+                Some(x) => *slot = x,
+                None => continue 'rows,
+            }
+        }
+        evals.push(Evaluation {
+            episode: v[0],
+            env_steps: v[1],
+            wall_time_s: v[2],
+            mean_return: v[3],
+        });
+    }
+    left_out.warn(warnings);
+    Ok(evals)
 }
 
-/// The repetition directories of a run directory: `rep-<k>` folders in order of k, or the run
-/// directory itself when it has none.
-pub fn repetition_dirs(run_dir: &Path) -> Result<Vec<PathBuf>> {
+/// Reads the `episode` and `shaping` (Σ F) columns of a `shaping.csv`; rows with an empty or
+/// non-finite cell in either are left out.
+pub fn read_shaping_log(path: &Path) -> Result<Vec<(f64, f64)>> {
+    let t = read_table(path)?;
+    let (episode, shaping) = (t.column(path, "episode")?, t.column(path, "shaping")?);
+    Ok(t.rows
+        .iter()
+        .filter_map(|r| Some((r[episode]?, r[shaping]?)))
+        .filter(|(e, f)| e.is_finite() && f.is_finite())
+        .collect())
+}
+
+/// The repetition directories of a run directory with their index k: `rep-<k>` folders in order
+/// of k, or the run directory itself (and `None`) when it has none.
+pub fn repetition_dirs(run_dir: &Path) -> Result<Vec<(Option<u64>, PathBuf)>> {
     let mut reps: Vec<(u64, PathBuf)> = Vec::new();
     for entry in
         std::fs::read_dir(run_dir).with_context(|| format!("listing {}", run_dir.display()))?
@@ -201,68 +340,97 @@ pub fn repetition_dirs(run_dir: &Path) -> Result<Vec<PathBuf>> {
     }
     reps.sort();
     Ok(if reps.is_empty() {
-        vec![run_dir.to_path_buf()]
+        vec![(None, run_dir.to_path_buf())]
     } else {
-        reps.into_iter().map(|(_, p)| p).collect()
+        reps.into_iter().map(|(k, p)| (Some(k), p)).collect()
     })
+}
+
+/// The scenario's name for labels: `name` in `run.ron`, else the stem of `meta.json`'s
+/// `scenario_file`, else the run directory's name.
+fn scenario_name(run_dir: &Path, scenario: &Value, meta: Option<&Value>) -> String {
+    config::scenario_name(scenario)
+        .or_else(|| {
+            let file = meta?.get("scenario_file")?.as_str()?;
+            Some(Path::new(file).file_stem()?.to_string_lossy().into_owned())
+        })
+        .or_else(|| {
+            let dir = std::fs::canonicalize(run_dir).ok()?;
+            Some(dir.file_name()?.to_string_lossy().into_owned())
+        })
+        .unwrap_or_else(|| "run".into())
 }
 
 /// Reads every Train stage of every repetition of a run directory, checking first that it is
 /// one (`run.ron` present), repetitions in order and, within one, stages in the scenario's
-/// order. Errors name the path and what was expected there.
-pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
+/// order. Errors name the path and what was expected there; rows left out go to `warnings`.
+pub fn read_run_dir(run_dir: &Path, warnings: &mut Vec<String>) -> Result<Vec<StageRun>> {
     if !run_dir.is_dir() {
         bail!(
             "{} is not a run directory: it does not exist or is not a directory (expected a directory written by `rlrt run`)",
             run_dir.display()
         );
     }
-    if !run_dir.join("run.ron").is_file() {
+    let run_ron = run_dir.join("run.ron");
+    if !run_ron.is_file() {
         bail!(
             "{} is not a run directory: it has no run.ron (expected a directory written by `rlrt run`, holding run.ron, meta.json and one folder per stage)",
             run_dir.display()
         );
     }
-    // Stages in the scenario's order: where `name: "<stage>"` first appears in run.ron.
-    let run_ron = std::fs::read_to_string(run_dir.join("run.ron"))
-        .with_context(|| format!("reading {}", run_dir.join("run.ron").display()))?;
-    let order = |dir: &PathBuf| {
-        let name = dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        (
-            run_ron
-                .find(&format!("name: \"{name}\""))
-                .unwrap_or(usize::MAX),
-            name,
-        )
-    };
+    let scenario = config::read(&run_ron)?;
+    let meta: Option<Value> = std::fs::read(run_dir.join("meta.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let name = scenario_name(run_dir, &scenario, meta.as_ref());
+    let base_seed = config::seed(&scenario).or_else(|| meta.as_ref()?.get("seed")?.as_u64());
     let mut runs = Vec::new();
-    for rep in repetition_dirs(run_dir)? {
-        let mut stages: Vec<PathBuf> = std::fs::read_dir(&rep)
+    for (k, rep) in repetition_dirs(run_dir)? {
+        let mut stages: Vec<(usize, String, PathBuf)> = std::fs::read_dir(&rep)
             .with_context(|| format!("listing {}", rep.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.join("episodes.csv").is_file())
+            .map(|p| {
+                let stage = p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let index = config::stage(&scenario, &stage).map_or(usize::MAX, |(i, _)| i);
+                (index, stage, p)
+            })
             .collect();
-        stages.sort_by_cached_key(order);
-        for dir in stages {
-            let stage = dir
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let episodes = read_episodes(&dir.join("episodes.csv"))?;
+        stages.sort();
+        for (index, stage, dir) in stages {
+            let (episodes, fingerprint) = read_episodes(&dir.join("episodes.csv"), warnings)?;
             let eval_path = dir.join("eval.csv");
             let evals = if eval_path.is_file() {
-                read_evals(&eval_path)?
+                read_evals(&eval_path, warnings)?
             } else {
                 Vec::new()
             };
+            let shaping_path = dir.join("shaping.csv");
+            let shaping_log = if shaping_path.is_file() {
+                Some(read_shaping_log(&shaping_path)?)
+            } else {
+                None
+            };
+            let stage_config = config::stage(&scenario, &stage).map(|(_, s)| s.clone());
             runs.push(StageRun {
+                provenance: Provenance {
+                    run_dir: run_dir.to_path_buf(),
+                    scenario: name.clone(),
+                    seed: base_seed.map(|s| s + k.unwrap_or(0)),
+                    stage_index: (index != usize::MAX).then_some(index),
+                    action_repeat: stage_config.as_ref().map_or(1, config::action_repeat),
+                    stage_config,
+                    env_config: config::env(&scenario).cloned(),
+                },
                 stage,
                 dir,
                 episodes,
                 evals,
+                shaping_log,
+                fingerprint,
             });
         }
     }
@@ -277,37 +445,6 @@ pub fn read_run_dir(run_dir: &Path) -> Result<Vec<StageRun>> {
     Ok(runs)
 }
 
-/// The Train stages of several run directories grouped by stage name (one group per agent, in
-/// order of first appearance), each group's repetitions in input order. Stages without a single
-/// episode are left out, with a warning for each.
-pub fn group_by_stage(
-    runs: Vec<StageRun>,
-    warnings: &mut Vec<String>,
-) -> Vec<(String, Vec<StageRun>)> {
-    let mut order: Vec<String> = Vec::new();
-    let mut groups: HashMap<String, Vec<StageRun>> = HashMap::new();
-    for run in runs {
-        if run.episodes.is_empty() {
-            warnings.push(format!(
-                "{} has no episodes yet; left out",
-                run.dir.join("episodes.csv").display()
-            ));
-            continue;
-        }
-        if !groups.contains_key(&run.stage) {
-            order.push(run.stage.clone());
-        }
-        groups.entry(run.stage.clone()).or_default().push(run);
-    }
-    order
-        .into_iter()
-        .map(|name| {
-            let g = groups.remove(&name).unwrap_or_default();
-            (name, g)
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,18 +457,19 @@ mod tests {
         d
     }
 
+    const HEADER: &str = "episode,env_steps,wall_time_s,return,length,shaped_return,loss,epsilon,mean_q,steps_per_s,env_time_s,shaper_time_s,agent_time_s";
+
     #[test]
     fn reads_episodes_with_missing_cells() {
         let d = tmp("episodes");
         let p = d.join("episodes.csv");
         std::fs::write(
             &p,
-            "episode,env_steps,wall_time_s,return,length,shaped_return,loss,epsilon,mean_q,steps_per_s,env_time_s,shaper_time_s,agent_time_s\n\
-             1,10,0.5,10,10,,,,,20,0.1,0,0.2\n\
-             2,25,1.5,15,15,,0.3,,,15,,,\n",
+            format!("{HEADER}\n1,10,0.5,10,10,,,,,20,0.1,0,0.2\n2,25,1.5,15,15,,0.3,,,15,,,\n"),
         )
         .unwrap();
-        let e = read_episodes(&p).unwrap();
+        let mut w = Vec::new();
+        let (e, _) = read_episodes(&p, &mut w).unwrap();
         assert_eq!(e.len(), 2);
         assert_eq!(
             (e[1].episode, e[1].env_steps, e[1].wall_time_s, e[1].ret),
@@ -339,6 +477,37 @@ mod tests {
         );
         assert_eq!(e[0].env_time_s, Some(0.1));
         assert_eq!(e[1].env_time_s, None);
+        assert_eq!((e[0].frames, e[0].shaped_return), (None, None));
+        assert!(w.is_empty(), "{w:?}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn non_finite_rows_are_left_out_with_a_warning() {
+        let d = tmp("inf");
+        let p = d.join("episodes.csv");
+        std::fs::write(
+            &p,
+            format!(
+                "{HEADER},frames\n1,10,0.5,10,10,12,,,,20,0.1,0,0.2,30\n2,20,1.0,inf,10,,,,,20,0.1,0,0.2,30\n3,30,1.5,NaN,10,,,,,20,0.1,0,0.2,30\n4,40,2.0,7,10,inf,,,,20,0.1,0,0.2,30\n"
+            ),
+        )
+        .unwrap();
+        let mut w = Vec::new();
+        let (e, _) = read_episodes(&p, &mut w).unwrap();
+        assert_eq!(e.iter().map(|e| e.ret).collect::<Vec<_>>(), vec![10.0, 7.0]);
+        assert_eq!((e[0].frames, e[0].shaped_return), (Some(30.0), Some(12.0)));
+        assert_eq!(
+            e[1].shaped_return, None,
+            "a non-finite optional cell is missing"
+        );
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("episodes.csv")
+                && w[0].contains("line 3 (`return` = inf)")
+                && w[0].contains("line 4 (`return` = NaN)"),
+            "{w:?}"
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -346,15 +515,22 @@ mod tests {
     fn bad_cells_name_file_line_and_column() {
         let d = tmp("bad");
         let p = d.join("episodes.csv");
+        let mut w = Vec::new();
         std::fs::write(&p, "episode,env_steps,wall_time_s,return\n1,2,3,x\n").unwrap();
-        let e = format!("{:#}", read_episodes(&p).unwrap_err());
+        let e = format!("{:#}", read_episodes(&p, &mut w).unwrap_err());
         assert!(
             e.contains("line 2") && e.contains("`return`") && e.contains("episodes.csv"),
             "{e}"
         );
         std::fs::write(&p, "episode,env_steps,wall_time_s\n1,2,3\n").unwrap();
-        let e = format!("{:#}", read_episodes(&p).unwrap_err());
+        let e = format!("{:#}", read_episodes(&p, &mut w).unwrap_err());
         assert!(e.contains("no `return` column"), "{e}");
+        std::fs::write(&p, "episode,env_steps,wall_time_s,return\n1,2,3\n").unwrap();
+        let e = format!("{:#}", read_episodes(&p, &mut w).unwrap_err());
+        assert!(e.contains("line 2: 3 cells, but the header has 4"), "{e}");
+        std::fs::write(&p, "").unwrap();
+        let e = format!("{:#}", read_episodes(&p, &mut w).unwrap_err());
+        assert!(e.contains("is empty"), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -367,9 +543,51 @@ mod tests {
         let reps = repetition_dirs(&d).unwrap();
         let names: Vec<_> = reps
             .iter()
-            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .map(|(k, p)| (*k, p.file_name().unwrap().to_string_lossy().into_owned()))
             .collect();
-        assert_eq!(names, ["rep-1", "rep-2", "rep-10"]);
+        assert_eq!(
+            names,
+            [
+                (Some(1), "rep-1".to_string()),
+                (Some(2), "rep-2".into()),
+                (Some(10), "rep-10".into())
+            ]
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn run_dirs_give_seeds_scenario_names_and_configs() {
+        let d = tmp("run");
+        std::fs::write(
+            d.join("run.ron"),
+            "(seed: 5, env: CartPole(), stages: [Train(name: \"t\", view: [ActionRepeat(2), ActionRepeat(3)], agent: Random())])",
+        )
+        .unwrap();
+        std::fs::write(
+            d.join("meta.json"),
+            r#"{"scenario_file": "/x/compare.ron"}"#,
+        )
+        .unwrap();
+        for k in [0, 1] {
+            let s = d.join(format!("rep-{k}/t"));
+            std::fs::create_dir_all(&s).unwrap();
+            std::fs::write(
+                s.join("episodes.csv"),
+                format!("{HEADER}\n1,10,0.5,{k},10,,,,,20,0.1,0,0.2\n"),
+            )
+            .unwrap();
+        }
+        let mut w = Vec::new();
+        let runs = read_run_dir(&d, &mut w).unwrap();
+        assert_eq!(runs.len(), 2);
+        let p = &runs[1].provenance;
+        assert_eq!(
+            (p.scenario.as_str(), p.seed, p.stage_index, p.action_repeat),
+            ("compare", Some(6), Some(0), 6)
+        );
+        assert!(p.stage_config.is_some() && p.env_config.is_some());
+        assert_ne!(runs[0].fingerprint, runs[1].fingerprint);
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -1,5 +1,6 @@
-//! Figures: mean curves with 95 % bands, one colour per agent, drawn with `plotters` into PNG
-//! files. Text is drawn with DejaVu Sans, shipped in `assets/` (no system fonts needed).
+//! Figures: mean curves with bands, one colour per agent, drawn with `plotters` into PNG files,
+//! each under a title and a subtitle saying what the curves and bands are. Text is drawn with
+//! DejaVu Sans, shipped in `assets/` (no system fonts needed).
 
 use crate::curves::Band;
 use anyhow::{anyhow, Result};
@@ -43,11 +44,18 @@ pub struct Series<'a> {
     pub band: &'a Band,
 }
 
+/// The points of a band that can be drawn: every coordinate finite.
+fn drawable(b: &Band) -> impl Iterator<Item = usize> + '_ {
+    (0..b.x.len()).filter(|&i| {
+        b.x[i].is_finite() && b.mean[i].is_finite() && b.lo[i].is_finite() && b.hi[i].is_finite()
+    })
+}
+
 fn bounds(series: &[Series<'_>]) -> (f64, f64, f64, f64) {
     let mut x = (f64::INFINITY, f64::NEG_INFINITY);
     let mut y = (f64::INFINITY, f64::NEG_INFINITY);
     for s in series {
-        for i in 0..s.band.x.len() {
+        for i in drawable(s.band) {
             x = (x.0.min(s.band.x[i]), x.1.max(s.band.x[i]));
             y = (y.0.min(s.band.lo[i]), y.1.max(s.band.hi[i]));
         }
@@ -78,10 +86,36 @@ pub fn tick_format(range: f64) -> impl Fn(&f64) -> String {
     move |v: &f64| format!("{v:.decimals$}")
 }
 
-/// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`.
+/// The subtitle of a figure: what the curve is and what its band shows, e.g. `mean over
+/// repetitions, moving average over 10 episodes; band: 95 % CI over 3 repetitions`.
+/// `smoothing` is `Some(window)` for smoothed curves, `None` for curves that are never smoothed.
+pub fn subtitle(series: &[Series<'_>], smoothing: Option<usize>) -> String {
+    let smoothed = match smoothing {
+        Some(w) if w > 1 => format!("moving average over {w} episodes"),
+        _ => "no smoothing".to_string(),
+    };
+    let reps: Vec<usize> = series.iter().map(|s| s.band.repetitions).collect();
+    let (lo, hi) = (
+        reps.iter().min().copied().unwrap_or(0),
+        reps.iter().max().copied().unwrap_or(0),
+    );
+    let kind = series.first().map_or("95 % CI", |s| s.band.kind.words());
+    let band = if hi <= 1 {
+        "no band (one repetition)".to_string()
+    } else if lo == hi {
+        format!("band: {kind} over {hi} repetitions")
+    } else {
+        format!("band: {kind} over {lo}–{hi} repetitions (n per curve in the legend)")
+    };
+    format!("mean over repetitions, {smoothed}; {band}")
+}
+
+/// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`, with
+/// `title` and, under it, `subtitle` (see [`subtitle`]).
 pub fn line_chart(
     path: &Path,
     title: &str,
+    subtitle: &str,
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
@@ -90,9 +124,33 @@ pub fn line_chart(
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
     let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (head, body) = root.split_vertically(64);
+    head.draw(&Text::new(
+        title.to_string(),
+        ((WIDTH / 2) as i32, 6),
+        ("sans-serif", 26)
+            .into_font()
+            .color(&BLACK)
+            .pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Top,
+            )),
+    ))
+    .map_err(|e| err(&e))?;
+    head.draw(&Text::new(
+        subtitle.to_string(),
+        ((WIDTH / 2) as i32, 40),
+        ("sans-serif", 17)
+            .into_font()
+            .color(&RGBColor(70, 70, 70))
+            .pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Top,
+            )),
+    ))
+    .map_err(|e| err(&e))?;
     let (x0, x1, y0, y1) = bounds(series);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 26))
+    let mut chart = ChartBuilder::on(&body)
         .margin(16)
         .x_label_area_size(50)
         .y_label_area_size(70)
@@ -113,13 +171,13 @@ pub fn line_chart(
     for (i, s) in series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let b = s.band;
-        if b.x.is_empty() {
+        let points: Vec<usize> = drawable(b).collect();
+        if points.is_empty() {
             continue;
         }
         if b.repetitions > 1 {
-            let mut outline: Vec<(f64, f64)> =
-                b.x.iter().copied().zip(b.lo.iter().copied()).collect();
-            outline.extend(b.x.iter().copied().zip(b.hi.iter().copied()).rev());
+            let mut outline: Vec<(f64, f64)> = points.iter().map(|&i| (b.x[i], b.lo[i])).collect();
+            outline.extend(points.iter().rev().map(|&i| (b.x[i], b.hi[i])));
             chart
                 .draw_series(std::iter::once(Polygon::new(
                     outline,
@@ -130,7 +188,7 @@ pub fn line_chart(
         let label = format!("{} (n = {})", s.label, b.repetitions);
         chart
             .draw_series(LineSeries::new(
-                b.x.iter().copied().zip(b.mean.iter().copied()),
+                points.iter().map(|&i| (b.x[i], b.mean[i])),
                 color.stroke_width(2),
             ))
             .map_err(|e| err(&e))?
@@ -161,5 +219,55 @@ mod tests {
         assert_eq!(tick_format(9.0)(&2.5), "2.5");
         assert_eq!(tick_format(0.19)(&0.1), "0.10");
         assert_eq!(tick_format(0.0)(&3.0), "3");
+    }
+
+    #[test]
+    fn subtitles_say_smoothing_band_and_repetitions() {
+        let mut a = Band::new(crate::curves::BandKind::Ci95, 3);
+        a.push(1.0, &[1.0, 2.0, 3.0]);
+        let mut b = a.clone();
+        b.repetitions = 5;
+        fn s(band: &Band) -> Series<'_> {
+            Series {
+                label: "x".into(),
+                band,
+            }
+        }
+        assert_eq!(
+            subtitle(&[s(&a)], Some(10)),
+            "mean over repetitions, moving average over 10 episodes; band: 95 % CI over 3 repetitions"
+        );
+        assert_eq!(
+            subtitle(&[s(&a), s(&b)], None),
+            "mean over repetitions, no smoothing; band: 95 % CI over 3–5 repetitions (n per curve in the legend)"
+        );
+        let mut one = Band::new(crate::curves::BandKind::Sd, 1);
+        one.push(0.0, &[1.0]);
+        assert_eq!(
+            subtitle(&[s(&one)], Some(1)),
+            "mean over repetitions, no smoothing; no band (one repetition)"
+        );
+    }
+
+    #[test]
+    fn non_finite_points_are_not_drawn() {
+        let mut b = Band::new(crate::curves::BandKind::Sd, 2);
+        b.push(1.0, &[1.0, 3.0]);
+        b.push(2.0, &[f64::INFINITY, 3.0]);
+        assert_eq!(drawable(&b).collect::<Vec<_>>(), vec![0]);
+        let d = std::env::temp_dir().join(format!("rlrt-plot-{}.png", std::process::id()));
+        line_chart(
+            &d,
+            "t",
+            "s",
+            "x",
+            "y",
+            &[Series {
+                label: "a".into(),
+                band: &b,
+            }],
+        )
+        .unwrap();
+        std::fs::remove_file(&d).unwrap();
     }
 }

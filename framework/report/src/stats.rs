@@ -1,5 +1,5 @@
-//! Statistics for reports: means, Student-t and bootstrap confidence intervals, moving-average
-//! smoothing, and resampling step functions onto a common time grid.
+//! Statistics for reports: means, Student-t and bootstrap confidence intervals, ±1 SD bands,
+//! moving-average smoothing, and resampling step functions onto a common time grid.
 
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
@@ -173,6 +173,28 @@ pub fn t_interval(xs: &[f64]) -> Option<Interval> {
     })
 }
 
+/// The mean ± one sample standard deviation of `xs`. With one value the interval is that value;
+/// `None` when `xs` is empty.
+pub fn sd_interval(xs: &[f64]) -> Option<Interval> {
+    let m = mean(xs);
+    match xs.len() {
+        0 => None,
+        1 => Some(Interval {
+            mean: m,
+            lo: m,
+            hi: m,
+        }),
+        _ => {
+            let s = sample_std(xs);
+            Some(Interval {
+                mean: m,
+                lo: m - s,
+                hi: m + s,
+            })
+        }
+    }
+}
+
 /// The `q` quantile (0 ≤ q ≤ 1) of sorted values, interpolating linearly between order statistics.
 pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
     assert!(!sorted.is_empty());
@@ -212,6 +234,38 @@ pub fn bootstrap_ci(xs: &[f64], resamples: usize, seed: u64) -> Option<Interval>
         mean: m,
         lo: quantile_sorted(&means, alpha),
         hi: quantile_sorted(&means, 1.0 - alpha),
+    })
+}
+
+/// The 95 % percentile-bootstrap interval for `mean(x) − mean(y)` of two independent samples:
+/// each resample draws `x` and `y` with replacement on their own (ChaCha8, seeded with `seed`).
+/// `None` when either is empty.
+pub fn bootstrap_diff_ci(x: &[f64], y: &[f64], resamples: usize, seed: u64) -> Option<Interval> {
+    if x.is_empty() || y.is_empty() {
+        return None;
+    }
+    let m = mean(x) - mean(y);
+    if (x.len() == 1 && y.len() == 1) || resamples == 0 {
+        return Some(Interval {
+            mean: m,
+            lo: m,
+            hi: m,
+        });
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut draw = |xs: &[f64]| -> f64 {
+        (0..xs.len())
+            .map(|_| xs[rng.gen_range(0..xs.len())])
+            .sum::<f64>()
+            / xs.len() as f64
+    };
+    let mut diffs: Vec<f64> = (0..resamples).map(|_| draw(x) - draw(y)).collect();
+    diffs.sort_by(f64::total_cmp);
+    let alpha = (1.0 - CONFIDENCE) / 2.0;
+    Some(Interval {
+        mean: m,
+        lo: quantile_sorted(&diffs, alpha),
+        hi: quantile_sorted(&diffs, 1.0 - alpha),
     })
 }
 
@@ -351,6 +405,21 @@ mod tests {
             close(d.hi - d.lo, t.hi - t.lo, 0.1 * (t.hi - t.lo)),
             "{d:?} vs {t:?}"
         );
+    }
+
+    #[test]
+    fn sd_interval_and_unpaired_bootstrap_by_hand() {
+        let sd = sd_interval(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        let s = (5.0_f64 / 3.0).sqrt();
+        assert_eq!((sd.mean, sd.lo, sd.hi), (2.5, 2.5 - s, 2.5 + s));
+        assert_eq!(sd_interval(&[]), None);
+        assert_eq!(sd_interval(&[2.0]).unwrap().lo, 2.0);
+        // x = [0, 1], y = [0]: resampled differences are 0, 0.5, 0.5, 1 as for bootstrap_ci.
+        let d = bootstrap_diff_ci(&[0.0, 1.0], &[0.0], 4000, 1).unwrap();
+        assert_eq!((d.lo, d.mean, d.hi), (0.0, 0.5, 1.0));
+        let c = bootstrap_diff_ci(&[3.0; 4], &[1.0; 3], 100, 1).unwrap();
+        assert_eq!((c.lo, c.mean, c.hi), (2.0, 2.0, 2.0));
+        assert_eq!(bootstrap_diff_ci(&[], &[1.0], 10, 1), None);
     }
 
     #[test]

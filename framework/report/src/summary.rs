@@ -1,9 +1,13 @@
-//! The numbers of a report, per agent: repetitions, episodes, final and area-under-curve returns
-//! with 95 % bootstrap intervals over repetitions, and training throughput split by component;
-//! rendered as `summary.json` and `summary.md`.
+//! The numbers of a report, per agent: repetitions, seeds, episodes, early, final and
+//! area-under-curve returns with 95 % bootstrap intervals over repetitions, training throughput
+//! and shaping diagnostics; every pair of agents compared; rendered as `summary.json` and
+//! `summary.md`.
 
-use crate::data::StageRun;
+use crate::agents::Agent;
+use crate::compare::{Comparison, Difference};
+use crate::shaping::{self, Shaping};
 use crate::stats::{self, Interval};
+use crate::throughput::{self, Throughput};
 use serde::Serialize;
 
 /// The fraction of a repetition's last episodes whose mean return is its final return.
@@ -24,7 +28,9 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    fn new(values: Vec<f64>, resamples: usize, seed: u64) -> Estimate {
+    /// The mean of `values` with its bootstrap interval (`resamples` resamples, seeded `seed`);
+    /// NaN when `values` is empty.
+    pub fn new(values: Vec<f64>, resamples: usize, seed: u64) -> Estimate {
         let Interval { mean, lo, hi } =
             stats::bootstrap_ci(&values, resamples, seed).unwrap_or(Interval {
                 mean: f64::NAN,
@@ -40,55 +46,38 @@ impl Estimate {
     }
 }
 
-/// Time spent in one component during training, over all repetitions.
-#[derive(Debug, Clone, Serialize)]
-pub struct ComponentTime {
-    /// `env`, `shaper`, `agent`, or `other` (wall time not in the three: evaluation, logging,
-    /// checkpoints, resets).
-    pub component: String,
-    /// Seconds, summed over repetitions.
-    pub time_s: f64,
-    /// Fraction of the total wall time.
-    pub share: f64,
-    /// Env steps per second of this component's time alone (total env steps / time), `None`
-    /// when no time was recorded.
-    pub steps_per_s: Option<f64>,
-}
-
-/// Training throughput of one agent.
-#[derive(Debug, Clone, Serialize)]
-pub struct Throughput {
-    /// Env steps, summed over repetitions.
-    pub env_steps: f64,
-    /// Wall time, seconds, summed over repetitions (each repetition's own clock).
-    pub wall_time_s: f64,
-    /// `env_steps / wall_time_s`: the steps per second of one repetition.
-    pub steps_per_s: f64,
-    /// The split by component, where `episodes.csv` records it (`env_time_s`, `shaper_time_s`,
-    /// `agent_time_s`), then `other`.
-    pub components: Vec<ComponentTime>,
-}
-
-/// The report's numbers for one agent (one Train stage name, pooled over repetitions and run
+/// The report's numbers for one agent (one label, pooled over repetitions and run
 /// directories).
 #[derive(Debug, Clone, Serialize)]
 pub struct AgentSummary {
-    /// The agent (stage) name.
+    /// The agent's label: `<scenario>/<stage>`.
     pub name: String,
+    /// The scenario part of the label.
+    pub scenario: String,
+    /// The Train stage's name.
+    pub stage: String,
     /// Number of repetitions.
     pub repetitions: usize,
     /// The stage directory of each repetition.
     pub sources: Vec<String>,
+    /// The seed of each repetition (`null` where the run directory does not record it).
+    pub seeds: Vec<Option<u64>>,
     /// Episodes done by each repetition.
     pub episodes_per_repetition: Vec<u64>,
+    /// Mean training return of each repetition's first `early_episodes` episodes (all of them
+    /// when it has fewer).
+    pub early_return: Estimate,
     /// Mean training return of each repetition's last 10 % of episodes (at least one).
     pub final_return: Estimate,
     /// Mean return of each repetition's last greedy evaluation, when every repetition has one.
     pub final_eval_return: Option<Estimate>,
-    /// Area under the learning curve: each repetition's mean training return over all episodes.
+    /// Area under the learning curve: each repetition's mean training return over all its
+    /// episodes.
     pub auc: Estimate,
     /// Training throughput.
     pub throughput: Throughput,
+    /// Shaping diagnostics, for a shaped stage.
+    pub shaping: Option<Shaping>,
 }
 
 /// The episodes a repetition's final return averages: the last 10 %, at least one.
@@ -96,129 +85,100 @@ pub fn final_window(episodes: usize) -> usize {
     ((episodes as f64 * FINAL_FRACTION).ceil() as usize).clamp(1, episodes.max(1))
 }
 
-/// Summarises one agent's repetitions; intervals use `resamples` bootstrap resamples seeded
-/// from `seed` and the agent's name.
-pub fn summarise(name: &str, reps: &[StageRun], resamples: usize, seed: u64) -> AgentSummary {
+/// Summarises one agent's repetitions, the early return over the first `early` episodes;
+/// intervals use `resamples` bootstrap resamples seeded from `seed` and the agent's label.
+pub fn summarise(agent: &Agent, early: usize, resamples: usize, seed: u64) -> AgentSummary {
+    let name = &agent.label;
+    let reps = &agent.reps;
+    let returns = |r: &crate::data::StageRun| r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>();
     let finals: Vec<f64> = reps
         .iter()
         .map(|r| {
-            let k = final_window(r.episodes.len());
-            let rets: Vec<f64> = r.episodes[r.episodes.len() - k..]
-                .iter()
-                .map(|e| e.ret)
-                .collect();
-            stats::mean(&rets)
+            let rets = returns(r);
+            stats::mean(&rets[rets.len() - final_window(rets.len())..])
         })
         .collect();
-    let aucs: Vec<f64> = reps
+    let earlies: Vec<f64> = reps
         .iter()
-        .map(|r| stats::mean(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>()))
+        .map(|r| {
+            let rets = returns(r);
+            stats::mean(&rets[..early.max(1).min(rets.len())])
+        })
         .collect();
+    let aucs: Vec<f64> = reps.iter().map(|r| stats::mean(&returns(r))).collect();
     let final_evals: Option<Vec<f64>> = reps
         .iter()
         .map(|r| r.evals.last().map(|e| e.mean_return))
         .collect();
-
-    let env_steps: f64 = reps
-        .iter()
-        .filter_map(|r| r.episodes.last())
-        .map(|e| e.env_steps)
-        .sum();
-    let wall: f64 = reps
-        .iter()
-        .filter_map(|r| r.episodes.last())
-        .map(|e| e.wall_time_s)
-        .sum();
-    let mut components = Vec::new();
-    let mut accounted = 0.0;
-    for (component, get) in [
-        (
-            "env",
-            (|e: &crate::data::Episode| e.env_time_s) as fn(&crate::data::Episode) -> Option<f64>,
-        ),
-        ("shaper", |e| e.shaper_time_s),
-        ("agent", |e| e.agent_time_s),
-    ] {
-        let times: Vec<f64> = reps
-            .iter()
-            .flat_map(|r| r.episodes.iter().filter_map(get))
-            .collect();
-        if times.is_empty() {
-            continue;
-        }
-        let time_s: f64 = times.iter().sum();
-        accounted += time_s;
-        components.push(ComponentTime {
-            component: component.into(),
-            time_s,
-            share: time_s / wall,
-            steps_per_s: (time_s > 0.0).then(|| env_steps / time_s),
-        });
-    }
-    if !components.is_empty() {
-        let time_s = (wall - accounted).max(0.0);
-        components.push(ComponentTime {
-            component: "other".into(),
-            time_s,
-            share: time_s / wall,
-            steps_per_s: (time_s > 0.0).then(|| env_steps / time_s),
-        });
-    }
+    let estimate = |what: &str, values: Vec<f64>| {
+        Estimate::new(
+            values,
+            resamples,
+            stats::derive_seed(seed, &format!("{name}/{what}")),
+        )
+    };
 
     AgentSummary {
-        name: name.to_string(),
+        name: name.clone(),
+        scenario: agent.scenario.clone(),
+        stage: agent.stage.clone(),
         repetitions: reps.len(),
         sources: reps.iter().map(|r| r.dir.display().to_string()).collect(),
+        seeds: reps.iter().map(|r| r.provenance.seed).collect(),
         episodes_per_repetition: reps.iter().map(|r| r.episodes.len() as u64).collect(),
-        final_return: Estimate::new(
-            finals,
-            resamples,
-            stats::derive_seed(seed, &format!("{name}/final")),
-        ),
-        final_eval_return: final_evals.map(|v| {
-            Estimate::new(
-                v,
-                resamples,
-                stats::derive_seed(seed, &format!("{name}/final_eval")),
-            )
-        }),
-        auc: Estimate::new(
-            aucs,
-            resamples,
-            stats::derive_seed(seed, &format!("{name}/auc")),
-        ),
-        throughput: Throughput {
-            env_steps,
-            wall_time_s: wall,
-            steps_per_s: env_steps / wall,
-            components,
-        },
+        early_return: estimate("early", earlies),
+        final_return: estimate("final", finals),
+        final_eval_return: final_evals.map(|v| estimate("final_eval", v)),
+        auc: estimate("auc", aucs),
+        throughput: throughput::throughput(reps),
+        shaping: shaping::summarise(agent, resamples, seed),
     }
 }
 
-/// `summary.json`: the settings, the inputs, the figures and every agent's numbers.
+/// `summary.json`: the settings, the inputs, the figures, every agent's numbers and every
+/// pair's comparison.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     /// The run directories read, as given.
     pub inputs: Vec<String>,
     /// Moving-average window (episodes) of the curves.
     pub smooth: usize,
-    /// Bootstrap resamples per interval.
+    /// Bootstrap resamples per interval (and the most rearrangements a permutation test
+    /// enumerates, else its Monte Carlo draws).
     pub bootstrap_resamples: usize,
     /// The bootstrap seed.
     pub seed: u64,
     /// The confidence level of every interval.
     pub confidence: f64,
+    /// The band on the figures: `ci95` or `sd`.
+    pub band: String,
     /// How the curves' bands are computed.
     pub band_method: String,
     /// How the table's intervals are computed.
     pub interval_method: String,
+    /// The episodes the early return averages (`--early`, by default 10 % of the fewest
+    /// episodes of any repetition, at least one).
+    pub early_episodes: usize,
+    /// How agents are compared.
+    pub comparison_method: String,
     /// The figures written (file names in the output directory).
     pub figures: Vec<String>,
-    /// Warnings (e.g. stages left out).
+    /// Warnings (e.g. stages or rows left out).
     pub warnings: Vec<String>,
     /// One entry per agent.
     pub agents: Vec<AgentSummary>,
+    /// One entry per pair of agents (A before B in the order of `agents`).
+    pub comparisons: Vec<Comparison>,
+}
+
+/// The comparisons' method, in words, for `resamples` resamples.
+pub fn comparison_method(resamples: usize) -> String {
+    format!(
+        "difference A − B with a percentile-bootstrap interval over repetitions and a two-sided permutation test: \
+         paired by seed when both agents ran the same seeds (sign flips of the per-seed differences), \
+         else unpaired (permutations of the agent labels); exact when there are at most {resamples} rearrangements, \
+         else {resamples} Monte Carlo draws with p = (1 + count) / (1 + draws)"
+    )
 }
 
 fn ci(e: &Estimate) -> String {
@@ -227,6 +187,10 @@ fn ci(e: &Estimate) -> String {
     } else {
         format!("{:.2} [{:.2}, {:.2}]", e.mean, e.lo, e.hi)
     }
+}
+
+fn diff_cell(d: &Difference) -> String {
+    format!("{:.2} [{:.2}, {:.2}]", d.difference, d.lo, d.hi)
 }
 
 fn range(v: &[u64]) -> String {
@@ -249,16 +213,18 @@ pub fn markdown(s: &Summary) -> String {
     let _ = writeln!(md, "## Returns\n");
     let _ = writeln!(
         md,
-        "| Agent | Repetitions | Episodes per repetition | Final return (last 10 % of episodes) | Final eval return | AUC (mean return over all episodes) |"
+        "| Agent | Repetitions | Episodes per repetition | Early return (first {} episodes) | Final return (last 10 % of episodes) | Final eval return | AUC (mean return over all episodes) |",
+        s.early_episodes
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
     for a in &s.agents {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             a.name,
             a.repetitions,
             range(&a.episodes_per_repetition),
+            ci(&a.early_return),
             ci(&a.final_return),
             a.final_eval_return.as_ref().map_or("—".to_string(), ci),
             ci(&a.auc)
@@ -272,30 +238,70 @@ pub fn markdown(s: &Summary) -> String {
         s.bootstrap_resamples,
         s.seed
     );
+    if !s.comparisons.is_empty() {
+        let _ = writeln!(md, "## Comparisons\n");
+        let _ = writeln!(
+            md,
+            "| A − B | Repetitions | Early return (first {} episodes) | p | AUC | p | Final return | p |",
+            s.early_episodes
+        );
+        let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|");
+        for c in &s.comparisons {
+            let pairing = match &c.seeds {
+                Some(seeds) => format!("paired by seed ({})", seeds.len()),
+                None => "unpaired".into(),
+            };
+            let _ = writeln!(
+                md,
+                "| {} − {} | {pairing} | {} | {:.4} | {} | {:.4} | {} | {:.4} |",
+                c.a,
+                c.b,
+                diff_cell(&c.early_return),
+                c.early_return.p_value,
+                diff_cell(&c.auc),
+                c.auc.p_value,
+                diff_cell(&c.final_return),
+                c.final_return.p_value
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nEach cell: {} ({} resamples, seed {}); p: two-sided.\n",
+            s.comparison_method, s.bootstrap_resamples, s.seed
+        );
+    }
     let _ = writeln!(md, "## Training throughput\n");
     let _ = writeln!(
         md,
-        "| Agent | Env steps | Wall time (s) | Env steps/s | Env | Shaper | Agent | Other |"
+        "| Agent | Decisions | Frames | Wall time (s) | Decisions/s | Frames/s | Frames from | Env | Shaper | Agent | Other |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|");
     for a in &s.agents {
         let t = &a.throughput;
         let part = |name: &str| {
             t.components
                 .iter()
                 .find(|c| c.component == name)
-                .map_or("—".to_string(), |c| match c.steps_per_s {
-                    Some(sps) => format!("{:.1} % ({sps:.0} steps/s)", c.share * 100.0),
-                    None => format!("{:.1} %", c.share * 100.0),
+                .map_or("—".to_string(), |c| {
+                    match (c.steps_per_s, c.frames_per_s) {
+                        (Some(sps), Some(fps)) => format!(
+                            "{:.1} % ({sps:.0} decisions/s, {fps:.0} frames/s)",
+                            c.share * 100.0
+                        ),
+                        _ => format!("{:.1} %", c.share * 100.0),
+                    }
                 })
         };
         let _ = writeln!(
             md,
-            "| {} | {:.0} | {:.2} | {:.1} | {} | {} | {} | {} |",
+            "| {} | {:.0} | {:.0} | {:.2} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
             a.name,
             t.env_steps,
+            t.frames,
             t.wall_time_s,
-            t.steps_per_s,
+            t.decisions_per_s,
+            t.frames_per_s,
+            t.frames_source,
             part("env"),
             part("shaper"),
             part("agent"),
@@ -304,20 +310,52 @@ pub fn markdown(s: &Summary) -> String {
     }
     let _ = writeln!(
         md,
-        "\nEnv steps/s = total env steps / total wall time of the Train stage, summed over repetitions \
-         (each repetition's own clock, so parallel repetitions do not inflate it). Component columns: \
-         share of the wall time, and env steps per second of that component's time alone; \
-         `other` is evaluation, logging, checkpoints and resets.\n"
+        "\nDuring training (Train stages only). Decisions are env steps of the agent; frames are env frames \
+         (decisions × action repeat), from the `frames` column of episodes.csv or, where it is missing, \
+         decisions × the ActionRepeat factor of the stage's view in run.ron (\"Frames from\"). \
+         Per second = total / total wall time of the Train stage, summed over repetitions (each repetition's \
+         own clock, so parallel repetitions do not inflate it). Component columns: share of the wall time, \
+         and decisions and frames per second of that component's time alone; `other` is evaluation, \
+         logging, checkpoints and resets.\n"
     );
+    let shaped: Vec<(&AgentSummary, &Shaping)> = s
+        .agents
+        .iter()
+        .filter_map(|a| a.shaping.as_ref().map(|sh| (a, sh)))
+        .collect();
+    if !shaped.is_empty() {
+        let _ = writeln!(md, "## Shaping\n");
+        let _ = writeln!(
+            md,
+            "| Agent | Σ F / \\|return\\| (all episodes) | Σ F / \\|return\\| (last 10 %) | Σ F per episode | Episodes without a ratio | Figure |"
+        );
+        let _ = writeln!(md, "|---|---:|---:|---:|---:|---|");
+        for (a, sh) in &shaped {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | [{f}]({f}) |",
+                a.name,
+                ci_precise(&sh.ratio),
+                ci_precise(&sh.final_ratio),
+                ci_precise(&sh.mean_shaping),
+                sh.episodes_without_ratio,
+                f = sh.figure
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nΣ F is an episode's shaping (shaped_return − return); the ratio Σ F / |return| is per \
+             episode, averaged over each repetition's episodes (episodes with a zero return have none), \
+             then over repetitions. The figures plot its mean over repetitions per episode.\n"
+        );
+    }
     if !s.figures.is_empty() {
         let _ = writeln!(md, "## Figures\n");
         let _ = writeln!(
             md,
-            "Mean over repetitions with a {:.0} % band ({}); training returns smoothed by a moving average of {} episodes; \
-             curves end where the shortest repetition ends.\n",
-            s.confidence * 100.0,
-            s.band_method,
-            s.smooth
+            "Mean over repetitions with a band ({}); training returns smoothed by a moving average of {} episodes \
+             (evaluations and shaping ratios are not smoothed); curves end where the shortest repetition ends.\n",
+            s.band_method, s.smooth
         );
         for f in &s.figures {
             let _ = writeln!(md, "![{f}]({f})\n");
@@ -334,7 +372,11 @@ pub fn markdown(s: &Summary) -> String {
             a.name,
             a.sources
                 .iter()
-                .map(|p| format!("`{p}`"))
+                .zip(&a.seeds)
+                .map(|(p, seed)| match seed {
+                    Some(seed) => format!("`{p}` (seed {seed})"),
+                    None => format!("`{p}`"),
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         );
@@ -348,28 +390,47 @@ pub fn markdown(s: &Summary) -> String {
     md
 }
 
+/// An estimate with 4 significant decimals (shaping ratios are small).
+fn ci_precise(e: &Estimate) -> String {
+    if e.per_repetition.len() < 2 {
+        format!("{:.4}", e.mean)
+    } else {
+        format!("{:.4} [{:.4}, {:.4}]", e.mean, e.lo, e.hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::data::{Episode, Provenance, StageRun};
 
-    fn rep(rets: &[f64], step_time: f64) -> StageRun {
+    fn rep(rets: &[f64], step_time: f64, seed: u64) -> StageRun {
         StageRun {
             stage: "a".into(),
             dir: "d".into(),
             episodes: rets
                 .iter()
                 .enumerate()
-                .map(|(i, &r)| crate::data::Episode {
+                .map(|(i, &r)| Episode {
                     episode: (i + 1) as f64,
                     env_steps: 10.0 * (i + 1) as f64,
                     wall_time_s: step_time * 10.0 * (i + 1) as f64,
                     ret: r,
+                    shaped_return: None,
+                    frames: None,
                     env_time_s: Some(step_time * 5.0),
                     shaper_time_s: None,
                     agent_time_s: Some(step_time * 2.0),
                 })
                 .collect(),
             evals: Vec::new(),
+            shaping_log: None,
+            provenance: Provenance {
+                seed: Some(seed),
+                action_repeat: 2,
+                ..Provenance::default()
+            },
+            fingerprint: seed,
         }
     }
 
@@ -379,18 +440,34 @@ mod tests {
         let a = rep(
             &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0],
             0.01,
+            0,
         );
-        let b = rep(&[10.0; 11], 0.03);
-        let s = summarise("a", &[a, b], 1000, 7);
+        let b = rep(&[10.0; 11], 0.03, 1);
+        let agent = Agent {
+            label: "x/a".into(),
+            scenario: "x".into(),
+            stage: "a".into(),
+            reps: vec![a, b],
+        };
+        let s = summarise(&agent, 3, 1000, 7);
+        assert_eq!(
+            (s.name.as_str(), s.scenario.as_str(), s.stage.as_str()),
+            ("x/a", "x", "a")
+        );
         assert_eq!(s.repetitions, 2);
+        assert_eq!(s.seeds, vec![Some(0), Some(1)]);
         assert_eq!(s.episodes_per_repetition, vec![11, 11]);
+        assert_eq!(s.early_return.per_repetition, vec![1.0, 10.0]);
         assert_eq!(s.final_return.per_repetition, vec![9.5, 10.0]);
         assert_eq!(s.auc.per_repetition, vec![5.0, 10.0]);
         assert_eq!(s.auc.mean, 7.5);
         assert!(s.final_eval_return.is_none(), "no evaluations");
-        // 220 steps in 1.1 + 3.3 s; env time 11 * 5 * (0.01 + 0.03) = 2.2 s, agent 0.88 s.
+        assert!(s.shaping.is_none(), "not shaped");
+        // 220 steps in 1.1 + 3.3 s; env time 11 * 5 * (0.01 + 0.03) = 2.2 s, agent 0.88 s;
+        // frames: decisions × ActionRepeat 2.
         let t = &s.throughput;
         assert!((t.steps_per_s - 220.0 / 4.4).abs() < 1e-9, "{t:?}");
+        assert!((t.frames_per_s - 440.0 / 4.4).abs() < 1e-9, "{t:?}");
         let names: Vec<&str> = t.components.iter().map(|c| c.component.as_str()).collect();
         assert_eq!(names, ["env", "agent", "other"], "no shaper times recorded");
         assert!((t.components[0].time_s - 2.2).abs() < 1e-9);
@@ -398,26 +475,58 @@ mod tests {
         assert!((t.components[0].steps_per_s.unwrap() - 100.0).abs() < 1e-9);
         assert!((t.components[1].time_s - 0.88).abs() < 1e-9);
         assert!((t.components[2].share - (1.0 - 0.5 - 0.2)).abs() < 1e-9);
+        let other = Agent {
+            label: "y/a".into(),
+            reps: vec![rep(&[1.0; 11], 0.01, 0), rep(&[2.0; 11], 0.01, 1)],
+            ..agent.clone()
+        };
+        let o = summarise(&other, 3, 1000, 7);
+        let c = crate::compare::compare(&s, &o, 1000, 7);
+        assert!(c.paired && c.exact && c.permutations == 4);
+        assert_eq!(c.seeds, Some(vec![0, 1]));
+        assert_eq!(c.auc.per_seed, Some(vec![4.0, 8.0]));
+        assert_eq!((c.auc.difference, c.auc.p_value), (6.0, 0.5));
         let md = markdown(&Summary {
             inputs: vec!["runs/x".into()],
             smooth: 10,
             bootstrap_resamples: 1000,
             seed: 7,
             confidence: 0.95,
+            band: "ci95".into(),
             band_method: "t".into(),
             interval_method: "bootstrap".into(),
+            early_episodes: 3,
+            comparison_method: comparison_method(1000),
             figures: vec!["f.png".into()],
             warnings: vec![],
-            agents: vec![s.clone()],
+            agents: vec![s.clone(), o],
+            comparisons: vec![c.clone()],
         });
         let row = format!(
-            "| a | 2 | 11 | 9.75 [{:.2}, {:.2}] | — | 7.50 [{:.2}, {:.2}] |",
-            s.final_return.lo, s.final_return.hi, s.auc.lo, s.auc.hi
+            "| x/a | 2 | 11 | 5.50 [{:.2}, {:.2}] | 9.75 [{:.2}, {:.2}] | — | 7.50 [{:.2}, {:.2}] |",
+            s.early_return.lo,
+            s.early_return.hi,
+            s.final_return.lo,
+            s.final_return.hi,
+            s.auc.lo,
+            s.auc.hi
         );
         assert!(md.contains(&row), "{row}\n{md}");
-        assert!(md.contains("| a | 220 | 4.40 | 50.0 | 50.0 % (100 steps/s) | — | 20.0 % (250 steps/s) | 30.0 % (167 steps/s) |"), "{md}");
+        assert!(md.contains("| x/a | 220 | 440 | 4.40 | 50.0 | 100.0 | decisions × 2 (ActionRepeat in run.ron) | 50.0 % (100 decisions/s, 200 frames/s) | — | 20.0 % (250 decisions/s, 500 frames/s) | 30.0 % (167 decisions/s, 333 frames/s) |"), "{md}");
         assert!(
-            md.contains("![f.png](f.png)") && md.contains("- `runs/x`"),
+            md.contains(&format!(
+                "| x/a − y/a | paired by seed (2) | {:.2} [{:.2}, {:.2}] | {:.4} |",
+                c.early_return.difference,
+                c.early_return.lo,
+                c.early_return.hi,
+                c.early_return.p_value
+            )),
+            "{md}"
+        );
+        assert!(
+            md.contains("![f.png](f.png)")
+                && md.contains("- `runs/x`")
+                && md.contains("`d` (seed 1)"),
             "{md}"
         );
     }
