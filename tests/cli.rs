@@ -563,3 +563,14 @@ fn check_estimates_the_time_from_earlier_runs_in_runs() {
         "{stdout}"
     );
 }
+
+#[test]
+fn a_malformed_thread_count_is_an_error_that_names_the_variable() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(["plugins"])
+        .env("RLRT_THREADS", "two")
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .output()
+        .unwrap();
+    assert_user_error(&o, &["RLRT_THREADS=\"two\" is not a positive integer"]);
+}

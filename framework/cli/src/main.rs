@@ -37,7 +37,8 @@ enum Command {
     Play(play::PlayArgs),
     /// Run benchmarks: one JSON line per result, with a reference measured in the same run.
     Bench(bench::BenchArgs),
-    /// Figures (return vs episodes and wall time, 95 % bands) and summary tables from run directories.
+    /// Figures (return vs episodes and wall time, with 95 % CI or ±1 SD bands), summary tables,
+    /// comparisons with permutation tests, and shaping diagnostics from run directories.
     Report(report::ReportArgs),
     /// Record episodes of a policy (random, or a trained stage of a run) as an animated GIF.
     Render(render::RenderArgs),
@@ -45,9 +46,28 @@ enum Command {
     NewPlugin(new_plugin::NewPluginArgs),
 }
 
+/// The variable the layers' plugins read for their worker-thread count (`rlrt_nn::threads`).
+const THREADS_ENV: &str = "RLRT_THREADS";
+
+/// `RLRT_THREADS`, when set, must be a positive integer: the plugins would otherwise ignore it.
+fn check_threads_env() -> anyhow::Result<()> {
+    match std::env::var(THREADS_ENV) {
+        Ok(v) if v.trim().parse::<usize>().is_ok_and(|n| n >= 1) => Ok(()),
+        Ok(v) => anyhow::bail!(
+            "{THREADS_ENV}={v:?} is not a positive integer: set it to the number of worker threads (e.g. 2), or unset it to use every core"
+        ),
+        Err(std::env::VarError::NotPresent) => Ok(()),
+        Err(e) => anyhow::bail!("{THREADS_ENV}: {e}"),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     progress::init_tracing();
+    if let Err(e) = check_threads_env() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Check(a) => run::check(a),

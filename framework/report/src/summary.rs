@@ -284,6 +284,10 @@ pub fn markdown(s: &Summary) -> String {
                 .find(|c| c.component == name)
                 .map_or("—".to_string(), |c| {
                     match (c.steps_per_s, c.frames_per_s) {
+                        // A rate of a component that took almost no time says nothing.
+                        (Some(_), Some(_)) if c.share < 1e-3 => {
+                            format!("{:.1} %", c.share * 100.0)
+                        }
                         (Some(sps), Some(fps)) => format!(
                             "{:.1} % ({sps:.0} decisions/s, {fps:.0} frames/s)",
                             c.share * 100.0
