@@ -89,7 +89,7 @@ pub enum Budget {
     Episodes(u64),
     /// After this many env steps (agent decisions); the running episode is cut short.
     Steps(u64),
-    /// After this many seconds of wall time (checked between steps).
+    /// After this many seconds of wall time (checked between episodes).
     WallTime(f64),
     /// After the wall time an earlier `Train` stage of the same repetition took (its
     /// `status.json`): the paper caps World Models at the time the other agents used.
