@@ -1,7 +1,7 @@
 //! `scenarios/figure4-quick.ron` end to end through the real binary: every agent of Figure 4 as
 //! its own stage over two repetitions, World Models capped at the wall time `lpsa` took and
 //! acting without early termination, `frames` counting action repeats, and `rlrt report`
-//! drawing one curve per agent.
+//! drawing one curve per agent and the shaped agent's strip.
 
 mod common;
 
@@ -116,4 +116,13 @@ fn figure4_quick_runs_every_agent_and_reports_one_curve_each() {
     for a in summary["agents"].as_array().unwrap() {
         assert_eq!(a["repetitions"], 2, "{a}");
     }
+    // The shaped agent's diagnostics: Σ F / |return| over training and a strip of one greedy
+    // episode, replayed from the run's checkpoints.
+    for f in [
+        "shaping_ratio_figure4-quick_lpsa.png",
+        "shaping_strip_figure4-quick_lpsa.png",
+    ] {
+        assert!(report.join(f).exists(), "{f} missing\n{stdout}\n{stderr}");
+    }
+    assert!(!report.join("shaping_strip_figure4-quick_dqn.png").exists());
 }

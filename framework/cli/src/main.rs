@@ -9,6 +9,7 @@ mod progress;
 mod render;
 mod report;
 mod run;
+mod strip;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

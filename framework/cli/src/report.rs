@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The band drawn around each mean curve.
@@ -17,7 +17,7 @@ enum Band {
 /// Arguments of `rlrt report`.
 #[derive(Args)]
 #[command(
-    after_help = "Writes return_vs_episodes.png, return_vs_wall_time.png, eval_return_vs_episodes.png (when eval.csv has at least two evaluations), shaping_ratio_<label>.png per shaped agent (`/` in the label written `_`), summary.md and summary.json.\n\n\
+    after_help = "Writes return_vs_episodes.png, return_vs_wall_time.png, eval_return_vs_episodes.png (when eval.csv has at least two evaluations), shaping_ratio_<label>.png and shaping_strip_<label>.png per shaped agent (`/` in the label written `_`), summary.md and summary.json.\n\n\
 Agents are labelled <scenario>/<stage> (the scenario's `name` in run.ron, else its file name), so the `ground` stages of an lpsa and a dqn run are two curves. Repetitions of one label are pooled only if their stage entry in run.ron and the env are equal; a stage reached twice (the same directory, or a stage reused from the artifact cache) is counted once. Summaries give per agent the early, final and AUC returns with 95 % bootstrap intervals, and for every pair of agents the difference A − B with an interval and a permutation-test p-value (paired by seed when both ran the same seeds).\n\n\
 Examples:\n  rlrt report runs/compare-cartpole-20261212-101500\n  rlrt report runs/a runs/b --out figures --smooth 20 --band sd\n  rlrt report runs/lpsa-1 runs/lpsa-2 --label runs/lpsa-2=lpsa-big-vae"
 )]
@@ -55,6 +55,40 @@ pub struct ReportArgs {
     /// reported as a warning); without it such a report is refused.
     #[arg(long)]
     pool_different: bool,
+    /// Skip the shaping strips (`shaping_strip_<label>.png`: one greedy episode of each shaped
+    /// agent's first repetition, replayed with the run's plugins, its frames with V(Z(s)) and F).
+    #[arg(long)]
+    no_strip: bool,
+    /// Reset seed of the greedy episode of the shaping strips.
+    #[arg(long, default_value_t = 1_000_000)]
+    strip_seed: u64,
+}
+
+/// Draws the shaping strip of every shaped agent of `summary` into `out`; a strip that cannot be
+/// drawn (e.g. the run's plugins are gone) is a warning, not a failure of the report.
+fn write_strips(summary: &rlrt_report::summary::Summary, out: &Path, episode_seed: u64) {
+    for a in summary.agents.iter().filter(|a| a.shaping.is_some()) {
+        let (Some(source), Some(Some(rep_seed))) = (a.sources.first(), a.seeds.first()) else {
+            eprintln!(
+                "warning: {}: no repetition with a known seed to draw a shaping strip from",
+                a.name
+            );
+            continue;
+        };
+        let stage_dir = Path::new(source);
+        let rep_dir = stage_dir.parent().unwrap_or(Path::new("."));
+        let run_dir = match rep_dir.file_name() {
+            Some(n) if n.to_string_lossy().starts_with("rep-") => {
+                rep_dir.parent().unwrap_or(rep_dir)
+            }
+            _ => rep_dir,
+        };
+        let path = out.join(format!("shaping_strip_{}.png", a.name.replace('/', "_")));
+        match crate::strip::write(run_dir, rep_dir, *rep_seed, &a.stage, episode_seed, &path) {
+            Ok(()) => println!("shaping strip: {}", path.display()),
+            Err(e) => eprintln!("warning: {}: no shaping strip: {e:#}", a.name),
+        }
+    }
 }
 
 /// `DIR=NAME` (split at the last `=`).
@@ -121,6 +155,9 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
             c.final_return.hi,
             c.final_return.p_value
         );
+    }
+    if !args.no_strip {
+        write_strips(&summary, &out, args.strip_seed);
     }
     println!(
         "report: {} ({}, summary.md, summary.json)",

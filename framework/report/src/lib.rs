@@ -6,7 +6,8 @@
 //! bootstrap intervals, smoothing, time grids) and [`permutation`] the permutation tests,
 //! [`curves`] turns repetitions into mean curves with bands, [`summary`] computes and renders
 //! the tables with [`throughput`], [`shaping`] and [`compare`] (agent against agent), and
-//! [`plot`] draws the figures. [`generate`] does it all.
+//! [`plot`] draws the figures; [`strip`] draws the shaping strip of a greedy episode that the CLI
+//! replays. [`generate`] does it all but the strip.
 
 pub mod agents;
 pub mod compare;
@@ -17,6 +18,7 @@ pub mod permutation;
 pub mod plot;
 pub mod shaping;
 pub mod stats;
+pub mod strip;
 pub mod summary;
 pub mod throughput;
 

@@ -14,7 +14,8 @@ pub const HEIGHT: u32 = 600;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
-fn register_font() {
+/// Registers the shipped font with plotters (once per process).
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The font is compiled in, so this cannot fail except for a corrupt asset.
