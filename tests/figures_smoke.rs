@@ -87,7 +87,7 @@ fn figure4_quick_runs_every_agent_and_reports_one_curve_each() {
         assert_eq!(column(&wm, "frames"), column(&wm, "length"));
         // Without early termination World Models' episodes run to the 300-frame limit unless
         // the car leaves the playfield; the Paper variant ends most random episodes earlier.
-        assert!(column(&wm, "length").iter().any(|&l| l == 300.0));
+        assert!(column(&wm, "length").contains(&300.0));
     }
 
     let report = dir.path().join("report");
