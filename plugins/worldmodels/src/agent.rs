@@ -111,7 +111,13 @@ impl WorldModelsAgent {
             output,
         };
         let n = controller.num_params();
-        let es = CmaEs::new(vec![0.0; n], cfg.sigma0, cfg.population, seed)?;
+        let es = CmaEs::with_covariance(
+            vec![0.0; n],
+            cfg.sigma0,
+            cfg.population,
+            seed,
+            cfg.covariance == crate::Covariance::Diagonal,
+        )?;
         let hidden = rnn.hidden();
         tracing::info!(
             parameters = n,

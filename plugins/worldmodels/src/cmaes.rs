@@ -7,6 +7,10 @@
 //! eigendecomposition of `C` is refreshed lazily, as the tutorial recommends, so the `O(n³)` cost is
 //! amortised over several generations.
 //!
+//! With a separable (diagonal) covariance — sep-CMA-ES (Ros & Hansen 2008) — `C` is a
+//! diagonal, `B = I`, the covariance learning rates are scaled by `(n + 2) / 3`, and each
+//! generation costs `O(λ n)`: what a controller of thousands of parameters needs.
+//!
 //! The random stream is a seeded ChaCha8; the whole state (including the stream position) can be
 //! written with [`CmaEs::save`] and restored with [`CmaEs::load`], after which the run continues
 //! bit-identically.
@@ -31,10 +35,13 @@ struct Params {
     cmu: f64,
     damps: f64,
     chi_n: f64,
+    /// A diagonal covariance (sep-CMA-ES).
+    #[serde(default)]
+    separable: bool,
 }
 
 impl Params {
-    fn new(n: usize, lambda: usize) -> Params {
+    fn new(n: usize, lambda: usize, separable: bool) -> Params {
         let nf = n as f64;
         let mu = lambda / 2;
         let raw: Vec<f64> = (0..mu)
@@ -48,6 +55,14 @@ impl Params {
         let c1 = 2.0 / ((nf + 1.3).powi(2) + mu_eff);
         let cmu =
             (1.0 - c1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
+        // sep-CMA-ES learns n variances instead of n² covariances: faster rates (Ros & Hansen).
+        let (c1, cmu) = if separable {
+            let scale = (nf + 2.0) / 3.0;
+            let c1 = (c1 * scale).min(1.0);
+            (c1, (cmu * scale).min(1.0 - c1))
+        } else {
+            (c1, cmu)
+        };
         let damps = 1.0 + 2.0 * (((mu_eff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
         let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
         Params {
@@ -62,6 +77,7 @@ impl Params {
             cmu,
             damps,
             chi_n,
+            separable,
         }
     }
 }
@@ -91,9 +107,9 @@ pub struct CmaEs {
     p: Params,
     mean: Vec<f64>,
     sigma: f64,
-    /// Covariance, row-major `n × n`.
+    /// Covariance, row-major `n × n` (its diagonal alone, `n`, when separable).
     c: Vec<f64>,
-    /// Eigenvectors of `C` as columns, row-major `n × n`.
+    /// Eigenvectors of `C` as columns, row-major `n × n` (empty when separable: `B = I`).
     b: Vec<f64>,
     /// Square roots of the eigenvalues of `C`.
     d: Vec<f64>,
@@ -124,6 +140,17 @@ impl CmaEs {
     /// A new optimiser starting at `mean` with step size `sigma` and `lambda` samples per
     /// generation (at least 2), seeded with `seed`.
     pub fn new(mean: Vec<f64>, sigma: f64, lambda: usize, seed: u64) -> anyhow::Result<CmaEs> {
+        CmaEs::with_covariance(mean, sigma, lambda, seed, false)
+    }
+
+    /// Like [`CmaEs::new`], with a diagonal covariance when `separable` (sep-CMA-ES).
+    pub fn with_covariance(
+        mean: Vec<f64>,
+        sigma: f64,
+        lambda: usize,
+        seed: u64,
+        separable: bool,
+    ) -> anyhow::Result<CmaEs> {
         let n = mean.len();
         ensure!(n >= 1, "CMA-ES needs at least one dimension");
         ensure!(lambda >= 2, "CMA-ES needs a population of at least 2");
@@ -131,16 +158,21 @@ impl CmaEs {
             sigma.is_finite() && sigma > 0.0,
             "CMA-ES step size must be positive, got {sigma}"
         );
-        let mut identity = vec![0.0; n * n];
-        for i in 0..n {
-            identity[i * n + i] = 1.0;
-        }
+        let (c, b) = if separable {
+            (vec![1.0; n], Vec::new())
+        } else {
+            let mut identity = vec![0.0; n * n];
+            for i in 0..n {
+                identity[i * n + i] = 1.0;
+            }
+            (identity.clone(), identity)
+        };
         Ok(CmaEs {
-            p: Params::new(n, lambda),
+            p: Params::new(n, lambda, separable),
             mean,
             sigma,
-            c: identity.clone(),
-            b: identity,
+            c,
+            b,
             d: vec![1.0; n],
             pc: vec![0.0; n],
             ps: vec![0.0; n],
@@ -198,12 +230,16 @@ impl CmaEs {
         let mut xs = Vec::with_capacity(self.p.lambda);
         for _ in 0..self.p.lambda {
             let dz: Vec<f64> = (0..n).map(|i| self.d[i] * self.normal.sample()).collect();
-            let y: Vec<f64> = (0..n)
-                .map(|i| {
-                    let row = &self.b[i * n..(i + 1) * n];
-                    row.iter().zip(&dz).map(|(b, v)| b * v).sum()
-                })
-                .collect();
+            let y: Vec<f64> = if self.p.separable {
+                dz
+            } else {
+                (0..n)
+                    .map(|i| {
+                        let row = &self.b[i * n..(i + 1) * n];
+                        row.iter().zip(&dz).map(|(b, v)| b * v).sum()
+                    })
+                    .collect()
+            };
             xs.push(
                 self.mean
                     .iter()
@@ -267,7 +303,17 @@ impl CmaEs {
             *p = (1.0 - cc) * *p + hsig * kc * y;
         }
         let keep = 1.0 - c1 - cmu + (1.0 - hsig) * c1 * cc * (2.0 - cc);
-        for i in 0..n {
+        if self.p.separable {
+            for i in 0..n {
+                let rank_mu: f64 = order[..mu]
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &idx)| w[k] * self.asked[idx][i] * self.asked[idx][i])
+                    .sum();
+                self.c[i] = keep * self.c[i] + c1 * self.pc[i] * self.pc[i] + cmu * rank_mu;
+            }
+        }
+        for i in (0..n).filter(|_| !self.p.separable) {
             for j in 0..=i {
                 let mut rank_mu = 0.0;
                 for (k, &idx) in order[..mu].iter().enumerate() {
@@ -287,7 +333,18 @@ impl CmaEs {
         self.evaluations += lambda as u64;
         self.asked.clear();
         let lazy_gap = lambda as f64 / (c1 + cmu) / n as f64 / 10.0;
-        if (self.generation - self.eigen_generation) as f64 > lazy_gap {
+        if self.p.separable {
+            ensure!(
+                self.c.iter().all(|v| v.is_finite()),
+                "CMA-ES: the covariance is no longer finite"
+            );
+            self.d = self
+                .c
+                .iter()
+                .map(|v| v.max(f64::MIN_POSITIVE).sqrt())
+                .collect();
+            self.eigen_generation = self.generation;
+        } else if (self.generation - self.eigen_generation) as f64 > lazy_gap {
             self.update_eigen()?;
         }
         let best = fitness[order[0]];
@@ -303,6 +360,9 @@ impl CmaEs {
     /// `C^{-1/2} v = B D⁻¹ Bᵀ v`.
     fn inv_sqrt_c_times(&self, v: &[f64]) -> Vec<f64> {
         let n = self.p.n;
+        if self.p.separable {
+            return v.iter().zip(&self.d).map(|(x, d)| x / d).collect();
+        }
         let mut bt_v = vec![0.0; n];
         for (row, vi) in self.b.chunks_exact(n).zip(v) {
             for (acc, b) in bt_v.iter_mut().zip(row) {
@@ -372,7 +432,12 @@ impl CmaEs {
         let n = s.params.n;
         let bin = dir.join("cmaes.bin");
         let bytes = std::fs::read(&bin).with_context(|| format!("reading {}", bin.display()))?;
-        let want = 8 * (n + n * n + n * n + n + n + n + s.asked * n);
+        let (c_len, b_len) = if s.params.separable {
+            (n, 0)
+        } else {
+            (n * n, n * n)
+        };
+        let want = 8 * (n + c_len + b_len + n + n + n + s.asked * n);
         ensure!(
             bytes.len() == want,
             "{}: {} bytes, expected {want}",
@@ -385,8 +450,8 @@ impl CmaEs {
         let mut take = |k: usize| -> Vec<f64> { vals.by_ref().take(k).collect() };
         Ok(CmaEs {
             mean: take(n),
-            c: take(n * n),
-            b: take(n * n),
+            c: take(c_len),
+            b: take(b_len),
             d: take(n),
             pc: take(n),
             ps: take(n),
@@ -428,8 +493,19 @@ mod tests {
         target: f64,
         max_evals: u64,
     ) -> (f64, u64, CmaEs) {
+        minimise_with(f, x0, sigma, target, max_evals, false)
+    }
+
+    fn minimise_with(
+        f: fn(&[f64]) -> f64,
+        x0: Vec<f64>,
+        sigma: f64,
+        target: f64,
+        max_evals: u64,
+        separable: bool,
+    ) -> (f64, u64, CmaEs) {
         let lambda = default_population(x0.len());
-        let mut es = CmaEs::new(x0, sigma, lambda, 7).unwrap();
+        let mut es = CmaEs::with_covariance(x0, sigma, lambda, 7, separable).unwrap();
         let mut best = f64::INFINITY;
         while es.evaluations() < max_evals && best > target {
             let xs = es.ask();
@@ -452,6 +528,55 @@ mod tests {
             "sphere reached only {best:e} in {evals} evaluations"
         );
         assert!(sphere(es.mean()) < 1e-6, "the mean is far from the optimum");
+    }
+
+    /// An axis-aligned ellipsoid with condition 10⁶: what a diagonal covariance can learn.
+    fn ellipsoid(x: &[f64]) -> f64 {
+        let n = x.len() as f64;
+        x.iter()
+            .enumerate()
+            .map(|(i, v)| 10f64.powf(6.0 * i as f64 / (n - 1.0)) * v * v)
+            .sum()
+    }
+
+    #[test]
+    fn separable_cma_es_solves_the_sphere_and_an_axis_aligned_ellipsoid() {
+        let (best, evals, _) = minimise_with(sphere, vec![3.0; 10], 1.0, 1e-8, 3_000, true);
+        assert!(
+            best <= 1e-8,
+            "sphere reached only {best:e} in {evals} evaluations"
+        );
+        let (best, evals, es) = minimise_with(ellipsoid, vec![1.0; 20], 0.5, 1e-8, 40_000, true);
+        assert!(
+            best <= 1e-8,
+            "ellipsoid reached only {best:e} in {evals} evaluations"
+        );
+        // The diagonal learned the scales: condition of C near the ellipsoid's 10⁶.
+        assert!(es.condition() > 1e4, "condition {:e}", es.condition());
+        // The full covariance is not stored.
+        assert_eq!(es.c.len(), 20);
+        assert!(es.b.is_empty());
+    }
+
+    #[test]
+    fn separable_resume_is_exact() {
+        let dir = std::env::temp_dir().join(format!("rlrt-wm-sepcma-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut a = CmaEs::with_covariance(vec![1.0; 6], 0.3, 8, 3, true).unwrap();
+        for _ in 0..10 {
+            let xs = a.ask();
+            let fit: Vec<f64> = xs.iter().map(|x| ellipsoid(x)).collect();
+            a.tell(&fit).unwrap();
+        }
+        a.save(&dir).unwrap();
+        let mut b = CmaEs::load(&dir).unwrap();
+        for _ in 0..5 {
+            let (xa, xb) = (a.ask(), b.ask());
+            assert_eq!(xa, xb);
+            let fit: Vec<f64> = xa.iter().map(|x| ellipsoid(x)).collect();
+            assert_eq!(a.tell(&fit).unwrap(), b.tell(&fit).unwrap());
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

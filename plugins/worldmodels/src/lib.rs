@@ -164,6 +164,20 @@ pub struct WorldModelsConfig {
     pub rollouts: usize,
     /// Initial CMA-ES step size (the mean starts at 0). Default `0.1`.
     pub sigma0: f64,
+    /// CMA-ES's covariance: `Full` (World Models', default) or `Diagonal` (sep-CMA-ES: `O(n)`
+    /// memory and time per sample instead of `O(n²)`, for a controller of thousands of
+    /// parameters).
+    pub covariance: Covariance,
+}
+
+/// The covariance CMA-ES adapts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Covariance {
+    /// A full `n × n` matrix (rank-one and rank-μ updates, lazy eigendecomposition).
+    #[default]
+    Full,
+    /// Its diagonal alone (sep-CMA-ES, Ros & Hansen 2008).
+    Diagonal,
 }
 
 impl Default for WorldModelsConfig {
@@ -174,6 +188,7 @@ impl Default for WorldModelsConfig {
             population: 64,
             rollouts: 4,
             sigma0: 0.1,
+            covariance: Covariance::Full,
         }
     }
 }
