@@ -101,3 +101,71 @@ fn a_second_lpsa_run_reuses_the_vae_and_the_abstract_agent() {
     // The reused artifacts are usable: the restored VAE checkpoint is in the new run directory.
     assert!(out.join("vae/vae.safetensors").exists());
 }
+
+#[test]
+fn report_keeps_an_lpsa_and_a_dqn_ground_stage_apart_and_counts_a_cached_stage_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let lpsa = dir.path().join("lpsa");
+    run_smoke(&cache, &lpsa);
+    // The same pipeline with an unshaped `ground` stage, under another scenario name: its
+    // frames, VAE and abstract agent come from the cache.
+    let smoke = std::fs::read_to_string(root().join("scenarios/lpsa-smoke.ron")).unwrap();
+    let shaper =
+        "            shaper: Lpsa(abstraction: \"vae\", values: \"abstract\", omega: 2.5e-3),\n";
+    assert!(smoke.contains(shaper));
+    let scenario = dir.path().join("dqn-smoke.ron");
+    std::fs::write(&scenario, smoke.replace(shaper, "")).unwrap();
+    let dqn = dir.path().join("dqn");
+    let o = rlrt_with_cache(
+        &root(),
+        &cache,
+        &[
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            dqn.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+
+    let report = dir.path().join("report");
+    let o = rlrt(&[
+        "report",
+        lpsa.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+        "--no-strip",
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(report.join("summary.json")).unwrap()).unwrap();
+    let mut agents: Vec<(String, u64)> = summary["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            (
+                a["name"].as_str().unwrap().to_string(),
+                a["repetitions"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    agents.sort();
+    // Two ground curves, never one; the abstract stage the dqn run took from the cache once.
+    assert_eq!(
+        agents,
+        [
+            ("dqn-smoke/ground".to_string(), 1),
+            ("lpsa-smoke/abstract".to_string(), 1),
+            ("lpsa-smoke/ground".to_string(), 1),
+        ],
+        "{stdout}\n{stderr}"
+    );
+    assert!(
+        stderr.contains("counted once") || stderr.contains("once"),
+        "{stderr}"
+    );
+}
