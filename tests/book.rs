@@ -1,6 +1,6 @@
 //! The book cannot drift from the code: the scenario reference lists every component of the
 //! default plugins with exactly the fields and defaults the plugins report, and every chapter in
-//! SUMMARY.md exists.
+//! SUMMARY.md exists, and the quick start shows the README's two commands.
 
 mod common;
 
@@ -150,4 +150,23 @@ fn every_relative_link_and_include_in_the_book_resolves() {
         }
     }
     assert!(checked >= 10, "only {checked} links and includes checked");
+}
+
+/// The first ```sh block after `heading` in `text`.
+fn first_sh_block<'a>(text: &'a str, heading: &str) -> &'a str {
+    let after = &text[text
+        .find(heading)
+        .unwrap_or_else(|| panic!("no `{heading}`"))..];
+    let start = after.find("```sh\n").expect("a ```sh block") + "```sh\n".len();
+    let len = after[start..].find("```").expect("a closed block");
+    &after[start..start + len]
+}
+
+#[test]
+fn the_quick_start_shows_the_readme_s_two_commands() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let quick = std::fs::read_to_string(root().join("book/src/quickstart.md")).unwrap();
+    let commands = first_sh_block(&readme, "## Set up on a fresh machine");
+    assert!(commands.contains("cargo test --workspace"), "{commands}");
+    assert_eq!(first_sh_block(&quick, "# Quick start"), commands);
 }

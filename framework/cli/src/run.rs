@@ -208,9 +208,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     });
     let next = AtomicUsize::new(0);
     let results: std::sync::Mutex<Vec<(u64, Result<Vec<StageStatus>>)>> = Default::default();
-    crossbeam::scope(|scope| {
+    std::thread::scope(|scope| {
         for _ in 0..jobs {
-            scope.spawn(|_| loop {
+            scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::SeqCst) as u64;
                 if k >= reps || stop.load(Ordering::SeqCst) {
                     break;
@@ -233,8 +233,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 results.lock().unwrap().push((k, r));
             });
         }
-    })
-    .map_err(|_| anyhow::anyhow!("a repetition thread panicked"))?;
+    });
 
     let mut results = results.into_inner().unwrap();
     results.sort_by_key(|(k, _)| *k);

@@ -100,6 +100,24 @@ pub struct StageStatus {
     pub wall_time_s: f64,
 }
 
+/// Why a `Train` stage's loop ended (`status.json`'s `stopped` is its text).
+#[derive(Debug, Clone, PartialEq)]
+enum Stop {
+    /// The budget is spent; the text says which (`4000 env steps`).
+    Budget(String),
+    /// Ctrl-C (or another stop request): the stage continues on resume.
+    Interrupted,
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stop::Budget(what) => write!(f, "budget reached: {what}"),
+            Stop::Interrupted => f.write_str("interrupted"),
+        }
+    }
+}
+
 /// The runner's counters stored with each checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Progressed {
@@ -505,19 +523,15 @@ fn train(
 
     let stopped = loop {
         match budget {
-            Budget::Episodes(n) if at.episodes >= n => {
-                break format!("budget reached: {n} episodes")
-            }
-            Budget::Steps(n) if at.env_steps >= n => {
-                break format!("budget reached: {n} env steps")
-            }
+            Budget::Episodes(n) if at.episodes >= n => break Stop::Budget(format!("{n} episodes")),
+            Budget::Steps(n) if at.env_steps >= n => break Stop::Budget(format!("{n} env steps")),
             Budget::WallTime(s) if elapsed(&started) >= s => {
-                break format!("budget reached: {s} s of wall time")
+                break Stop::Budget(format!("{s} s of wall time"))
             }
             _ => {}
         }
         if opts.stop.load(Ordering::SeqCst) {
-            break "interrupted".to_string();
+            break Stop::Interrupted;
         }
         let ep_start = Instant::now();
         let (mut raw, mut obs) = pipeline.reset(seed::episode_seed(stage_seed, at.episodes))?;
@@ -653,7 +667,7 @@ fn train(
     // Final evaluation and checkpoint.
     if let (Some(e), Some(p), Some(csv)) = (&eval, eval_pipeline.as_mut(), eval_csv.as_mut()) {
         let last_done = e.every_episodes > 0 && at.episodes.is_multiple_of(e.every_episodes);
-        if !last_done && stopped != "interrupted" {
+        if !last_done && stopped != Stop::Interrupted {
             evaluate(e, p, agent.as_mut(), &at, elapsed(&started), csv)?;
         }
     }
@@ -663,8 +677,8 @@ fn train(
     checkpoint(&ckpt, agent.as_ref(), &at)?;
     Ok(StageStatus {
         stage: t.name.clone(),
-        completed: stopped != "interrupted",
-        stopped,
+        completed: stopped != Stop::Interrupted,
+        stopped: stopped.to_string(),
         episodes: at.episodes,
         env_steps: at.env_steps,
         wall_time_s: at.wall_time_s,
