@@ -574,3 +574,69 @@ fn a_malformed_thread_count_is_an_error_that_names_the_variable() {
         .unwrap();
     assert_user_error(&o, &["RLRT_THREADS=\"two\" is not a positive integer"]);
 }
+
+#[test]
+fn meaningless_values_are_refused_with_the_fix() {
+    let cases: [(&str, &str, &str); 5] = [
+        (
+            "Eval(every_episodes: 10, episodes: 3)",
+            "Eval(every_episodes: 10, episodes: 0)",
+            "Eval(episodes: 0) evaluates nothing",
+        ),
+        (
+            "seed: 5,",
+            "seed: 5, name: \"../../elsewhere/x\",",
+            "must be a plain directory name",
+        ),
+        (
+            "seed: 5,",
+            "seed: 5, name: \"/elsewhere/x\",",
+            "must be a plain directory name",
+        ),
+        (
+            "seed: 5,",
+            "seed: 18446744073709551615, repetitions: 3,",
+            "runs past the largest seed",
+        ),
+        (
+            "Episodes(30)",
+            "WallTime(-1)",
+            "WallTime must be a positive number of seconds",
+        ),
+    ];
+    for (from, to, message) in cases {
+        let (_d, path) = scenario_file(&GOOD.replace(from, to));
+        assert_user_error(&rlrt(&["check", path.to_str().unwrap()]), &[message]);
+    }
+    // The same wrap through --seed and --reps.
+    let (dir, path) = scenario_file(GOOD);
+    let out = dir.path().join("wrap");
+    assert_user_error(
+        &rlrt(&[
+            "run",
+            path.to_str().unwrap(),
+            "--seed",
+            "18446744073709551615",
+            "--reps",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        &["runs past the largest seed"],
+    );
+    assert!(!out.exists(), "nothing is written for a refused run");
+    let sticky = "plugins: [\"carracing\", \"random\"],\n    env: CarRacing(max_episode_steps: 0),\n    stages: [Collect(name: \"f\", policy: Sticky(mean_hold: 0.0), steps: 10)],";
+    let (_d, path) = scenario_file(&format!("Scenario(\n    {sticky}\n)"));
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["max_episode_steps must be at least 1"],
+    );
+    let (_d, path) = scenario_file(&format!(
+        "Scenario(\n    {}\n)",
+        sticky.replace("max_episode_steps: 0", "max_episode_steps: 5")
+    ));
+    assert_user_error(
+        &rlrt(&["check", path.to_str().unwrap()]),
+        &["Sticky(mean_hold: 0) must be a number of steps, at least 1"],
+    );
+}

@@ -42,3 +42,19 @@ fn render_writes_an_animated_gif_of_the_human_frame() {
     ]);
     assert_user_error(&o, &["no Train stage named `nope`"]);
 }
+
+#[test]
+fn render_refuses_zero_steps_and_a_stage_without_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("x.gif");
+    let gif = gif.to_str().unwrap();
+    let scenario = "scenarios/cartpole-random.ron";
+    assert_user_error(
+        &rlrt(&["render", scenario, "--out", gif, "--max-steps", "0"]),
+        &["--max-steps must be at least 1"],
+    );
+    assert_user_error(
+        &rlrt(&["render", scenario, "--out", gif, "--stage", "train"]),
+        &["--stage needs --run"],
+    );
+}

@@ -75,6 +75,11 @@ fn to_rgb(obs: &Obs) -> Result<Frame> {
 /// `rlrt render`.
 pub fn render(args: RenderArgs) -> Result<ExitCode> {
     anyhow::ensure!(args.every >= 1, "--every must be at least 1");
+    anyhow::ensure!(args.max_steps >= 1, "--max-steps must be at least 1");
+    anyhow::ensure!(
+        args.stage.is_none() || args.run.is_some(),
+        "--stage needs --run: the run directory whose checkpoint of that stage acts"
+    );
     let s = session::open(&args.scenario, &[])?;
     let scenario = &s.scenario;
     let tmp = std::env::temp_dir();

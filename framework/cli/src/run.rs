@@ -165,6 +165,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 anyhow::ensure!(reps >= 1, "--reps must be at least 1");
                 s.scenario.repetitions = reps;
             }
+            s.scenario.check_seeds().map_err(anyhow::Error::msg)?;
             let dir = args.out.clone().unwrap_or_else(|| {
                 rundir::default_dir(Path::new("runs"), &s.scenario.display_name(path))
             });

@@ -228,13 +228,25 @@ pub fn parse(path: &Path, text: &str, registry: &Registry) -> Result<Scenario, S
 impl Scenario {
     /// Checks what the types cannot: unique stage names, references to earlier stages.
     fn check(&self) -> Result<(), String> {
-        let mut seen: Vec<&str> = Vec::new();
+        let mut seen: std::collections::HashSet<&str> = Default::default();
+        if let Some(name) = &self.name {
+            if name.is_empty()
+                || name.contains(['/', '\\'])
+                || name.starts_with('.')
+                || name.chars().any(char::is_control)
+            {
+                return Err(format!(
+                    "`name: {name:?}` must be a plain directory name (no `/`, `\\`, leading `.`): run directories are named after it"
+                ));
+            }
+        }
         if self.stages.is_empty() {
             return Err("`stages` is empty: add at least one stage, e.g. `Train(name: \"train\", agent: ..., budget: Episodes(10))`".into());
         }
         if self.repetitions == 0 {
             return Err("`repetitions` must be at least 1".into());
         }
+        self.check_seeds()?;
         for stage in &self.stages {
             let name = stage.name();
             if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
@@ -242,13 +254,13 @@ impl Scenario {
                     "stage name `{name}` must be a non-empty plain directory name"
                 ));
             }
-            if seen.contains(&name) {
+            if seen.contains(name) {
                 return Err(format!(
                     "two stages are named `{name}`: stage names must be unique"
                 ));
             }
             if let Stage::Fit(fit) = stage {
-                if !seen.contains(&fit.data.as_str()) {
+                if !seen.contains(fit.data.as_str()) {
                     return Err(format!(
                         "stage `{name}` fits on `{}`, which is not an earlier stage",
                         fit.data
@@ -259,11 +271,23 @@ impl Scenario {
                 if c.steps == 0 {
                     return Err(format!("stage `{name}`: `steps` must be at least 1"));
                 }
+                if let CollectPolicy::Sticky { mean_hold } = c.policy {
+                    if !(mean_hold.is_finite() && mean_hold >= 1.0) {
+                        return Err(format!(
+                            "stage `{name}`: Sticky(mean_hold: {mean_hold}) must be a number of steps, at least 1"
+                        ));
+                    }
+                }
             }
             if let Stage::Train(t) = stage {
                 match &t.budget {
                     Budget::Episodes(0) | Budget::Steps(0) => {
                         return Err(format!("stage `{name}`: the budget must be positive"));
+                    }
+                    _ if t.eval.as_ref().is_some_and(|e| e.episodes == 0) => {
+                        return Err(format!(
+                            "stage `{name}`: Eval(episodes: 0) evaluates nothing; use at least 1, or leave `eval` out"
+                        ));
                     }
                     Budget::WallTime(s) if !(s.is_finite() && *s > 0.0) => {
                         return Err(format!(
@@ -284,7 +308,7 @@ impl Scenario {
                     _ => {}
                 }
             }
-            seen.push(name);
+            seen.insert(name);
         }
         Ok(())
     }
@@ -295,6 +319,19 @@ impl Scenario {
         stage_env: &'a Option<Component<dyn EnvConfig>>,
     ) -> &'a Component<dyn EnvConfig> {
         stage_env.as_ref().unwrap_or(&self.env)
+    }
+
+    /// Repetition k runs seed `seed + k`: every one of them must be a distinct `u64`.
+    pub fn check_seeds(&self) -> Result<(), String> {
+        match self.seed.checked_add(self.repetitions.saturating_sub(1)) {
+            Some(_) => Ok(()),
+            None => Err(format!(
+                "seed {} with {} repetitions runs past the largest seed ({}): use a smaller seed",
+                self.seed,
+                self.repetitions,
+                u64::MAX
+            )),
+        }
     }
 
     /// The scenario as RON, with every default written out.

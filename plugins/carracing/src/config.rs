@@ -98,6 +98,9 @@ impl CarRacingConfig {
         if !self.lap_complete_percent.is_finite() {
             return Err("lap_complete_percent must be finite".into());
         }
+        if self.max_episode_steps == Some(0) {
+            return Err("max_episode_steps must be at least 1 (or None for no limit)".into());
+        }
         Ok(())
     }
 }
