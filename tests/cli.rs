@@ -640,3 +640,21 @@ fn meaningless_values_are_refused_with_the_fix() {
         &["Sticky(mean_hold: 0) must be a number of steps, at least 1"],
     );
 }
+
+#[test]
+fn a_device_or_a_huge_file_is_not_read_as_a_scenario() {
+    assert_user_error(
+        &rlrt(&["check", "/dev/zero"]),
+        &["/dev/zero is not a regular file"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.ron");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(17 << 20)
+        .unwrap();
+    assert_user_error(
+        &rlrt(&["check", big.to_str().unwrap()]),
+        &["a scenario is at most 16777216"],
+    );
+}

@@ -111,13 +111,28 @@ fn warn_about_duplicates(registry: &Registry) {
     }
 }
 
+/// The largest scenario file read (a guard against reading a device or a huge file by mistake).
+pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
 /// Reads `path`, applies `sets` (`path=value` overrides), loads the plugins and parses it.
 pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
-    let original =
-        std::fs::read_to_string(path).map_err(|source| crate::error::ScenarioError::Read {
-            file: path.to_path_buf(),
-            source,
-        })?;
+    let read_error = |source| crate::error::ScenarioError::Read {
+        file: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(read_error)?;
+    anyhow::ensure!(
+        meta.is_file(),
+        "{} is not a regular file: give the path of a scenario (.ron)",
+        path.display()
+    );
+    anyhow::ensure!(
+        meta.len() <= MAX_SCENARIO_BYTES,
+        "{} is {} bytes; a scenario is at most {MAX_SCENARIO_BYTES} (is it the right file?)",
+        path.display(),
+        meta.len()
+    );
+    let original = std::fs::read_to_string(path).map_err(read_error)?;
     let text = overrides::apply(&original, sets)
         .with_context(|| format!("applying --set to {}", path.display()))?;
     open_text(path, text)
