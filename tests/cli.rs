@@ -658,3 +658,35 @@ fn a_device_or_a_huge_file_is_not_read_as_a_scenario() {
         &["a scenario is at most 16777216"],
     );
 }
+
+#[test]
+fn a_run_never_writes_into_a_folder_that_holds_other_files() {
+    let (dir, path) = scenario_file(GOOD);
+    let out = dir.path().join("d");
+    std::fs::create_dir_all(out.join("train")).unwrap();
+    std::fs::write(out.join("train/important.txt"), "x").unwrap();
+    assert_user_error(
+        &rlrt(&[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        &["already exists and is not empty", "choose another --out"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("train/important.txt")).unwrap(),
+        "x"
+    );
+    assert!(!out.join("meta.json").exists());
+    // An empty folder is fine.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        empty.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}

@@ -175,6 +175,14 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 dir.display(),
                 dir.display()
             );
+            let occupied = std::fs::read_dir(&dir)
+                .map(|mut d| d.next().is_some())
+                .unwrap_or(false);
+            anyhow::ensure!(
+                !occupied,
+                "{} already exists and is not empty; a run writes into a folder of its own: choose another --out",
+                dir.display()
+            );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
             let meta =
