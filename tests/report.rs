@@ -1174,3 +1174,34 @@ fn report_help_explains_every_flag() {
         );
     }
 }
+
+#[test]
+fn agent_selects_labels_and_an_unknown_one_is_an_error_that_lists_them() {
+    let (lpsa, dqn) = (fixture("report-labels/lpsa"), fixture("report-labels/dqn"));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("report");
+    let (lpsa, dqn, out_s) = (
+        lpsa.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    report_ok(&[
+        lpsa,
+        dqn,
+        "--out",
+        out_s,
+        "--agent",
+        "dqn/ground",
+        "--agent",
+        "lpsa/ground",
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(names(&summary), ["lpsa/ground", "dqn/ground"]);
+    assert_user_error(
+        &rlrt(&["report", lpsa, dqn, "--out", out_s, "--agent", "lpsa/grund"]),
+        &[
+            "--agent lpsa/grund: no such agent",
+            "lpsa/abstract, lpsa/ground, dqn/ground",
+        ],
+    );
+}

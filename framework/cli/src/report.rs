@@ -55,6 +55,10 @@ pub struct ReportArgs {
     /// reported as a warning); without it such a report is refused.
     #[arg(long)]
     pool_different: bool,
+    /// Report only this agent (its label, `<scenario>/<stage>`). Repeatable; default: every
+    /// agent of the inputs.
+    #[arg(long = "agent", value_name = "LABEL")]
+    agents: Vec<String>,
     /// Skip the shaping strips (`shaping_strip_<label>.png`: one greedy episode of each shaped
     /// agent's first repetition, replayed with the run's plugins, its frames with V(Z(s)) and F).
     #[arg(long)]
@@ -126,6 +130,7 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         labelling: rlrt_report::agents::Labelling {
             names: args.labels,
             pool_different: args.pool_different,
+            only: args.agents,
         },
     })?;
     for w in &summary.warnings {

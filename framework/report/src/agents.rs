@@ -46,6 +46,8 @@ pub struct Labelling {
     pub names: Vec<(PathBuf, String)>,
     /// Pool repetitions with one label even when their configurations differ (with a warning).
     pub pool_different: bool,
+    /// Report only these labels (`--agent LABEL`); empty: every agent.
+    pub only: Vec<String>,
 }
 
 /// `path` made absolute and free of `..` and links where possible, for comparing paths.

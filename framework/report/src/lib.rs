@@ -75,7 +75,22 @@ pub fn generate(opts: &Options) -> Result<summary::Summary> {
         runs.extend(data::read_run_dir(dir, &mut warnings)?);
     }
     let left_out = warnings.len();
-    let groups = agents::group(runs, &opts.labelling, &mut warnings)?;
+    let mut groups = agents::group(runs, &opts.labelling, &mut warnings)?;
+    let only = &opts.labelling.only;
+    if !only.is_empty() {
+        for want in only {
+            anyhow::ensure!(
+                groups.iter().any(|a| a.label == *want),
+                "--agent {want}: no such agent; the inputs have {}",
+                groups
+                    .iter()
+                    .map(|a| a.label.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        groups.retain(|a| only.contains(&a.label));
+    }
     if groups.is_empty() {
         let inputs = opts
             .inputs
