@@ -76,14 +76,7 @@ pub fn write(
     loop {
         let action = agent.act(&obs, ActMode::Greedy)?;
         let (step, next) = pipeline.step(&action)?;
-        let f = shaper.shape(&ShapeInput {
-            obs: &raw,
-            action: &action,
-            reward: step.reward,
-            next_obs: &step.obs,
-            terminated: step.terminated,
-            truncated: step.truncated,
-        })?;
+        let f = shaper.shape(&ShapeInput::of(&raw, &action, &step))?;
         shaping.push(f);
         if step.terminated || step.truncated {
             break;

@@ -20,6 +20,20 @@ pub struct ShapeInput<'a> {
     pub truncated: bool,
 }
 
+impl<'a> ShapeInput<'a> {
+    /// The transition from `obs` by `action` to the env's `step`.
+    pub fn of(obs: &'a Obs, action: &'a Action, step: &'a crate::env::Step) -> ShapeInput<'a> {
+        ShapeInput {
+            obs,
+            action,
+            reward: step.reward,
+            next_obs: &step.obs,
+            terminated: step.terminated,
+            truncated: step.truncated,
+        }
+    }
+}
+
 /// Computes a shaping reward `F(s, a, s')` that the runner adds to the environment reward.
 pub trait Shaper: Send {
     /// Called with the first observation of every episode.

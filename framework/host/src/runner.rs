@@ -549,14 +549,7 @@ fn train(
             let (step, next_obs) = pipeline.step(&action)?;
             let t2 = Instant::now();
             let f = match shaper.as_mut() {
-                Some(s) => s.shape(&ShapeInput {
-                    obs: &raw,
-                    action: &action,
-                    reward: step.reward,
-                    next_obs: &step.obs,
-                    terminated: step.terminated,
-                    truncated: step.truncated,
-                })?,
+                Some(s) => s.shape(&ShapeInput::of(&raw, &action, &step))?,
                 None => 0.0,
             };
             let t3 = Instant::now();
