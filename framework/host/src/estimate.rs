@@ -131,8 +131,9 @@ impl Speed {
             self.stages += 1;
         }
     }
-    fn per_unit(&self) -> Option<f64> {
-        (self.stages > 0).then(|| self.seconds / self.work)
+    /// Seconds per unit of work (of a kind with at least one measured stage, so `work > 0`).
+    fn per_unit(&self) -> f64 {
+        self.seconds / self.work
     }
 }
 
@@ -247,69 +248,60 @@ pub fn estimate(scenario: &Scenario, registry: &Registry, runs_root: &Path, jobs
     let speeds = measured(runs_root, registry);
     let mut stages: Vec<StageEstimate> = Vec::new();
     for stage in &scenario.stages {
-        let speed = speed_key(scenario, stage).and_then(|k| speeds.get(&k).copied());
-        let from = |sp: &Speed, what: &str| {
-            format!(
-                "{} over {} earlier stage(s): {what}",
-                match stage {
-                    Stage::Train(_) => format!("{:.1} ms/decision", 1e3 * sp.seconds / sp.work),
-                    Stage::Collect(_) => format!("{:.2} ms/frame", 1e3 * sp.seconds / sp.work),
-                    Stage::Fit(_) => format!("{:.3} s/unit", sp.seconds / sp.work),
+        // Only kinds that some completed stage measured (a stage with no time adds nothing).
+        let speed = speed_key(scenario, stage)
+            .and_then(|k| speeds.get(&k).copied())
+            .filter(|sp| sp.stages > 0);
+        let (seconds, basis) = match stage {
+            Stage::Train(t) => match &t.budget {
+                Budget::WallTime(s) => (Some(*s), "its wall-time budget".to_string()),
+                Budget::WallTimeOf(other) => (
+                    stages
+                        .iter()
+                        .find(|e| e.stage == *other)
+                        .and_then(|e| e.seconds),
+                    format!("the wall time of `{other}`"),
+                ),
+                Budget::Steps(n) => match speed {
+                    Some(sp) => (
+                        Some(*n as f64 * sp.per_unit()),
+                        basis(stage, &sp, &format!("{n} decisions")),
+                    ),
+                    None => (None, UNMEASURED.into()),
                 },
-                sp.stages
-            )
-        };
-        let (seconds, basis) = match (stage, speed) {
-            (Stage::Train(t), _) if matches!(t.budget, Budget::WallTime(_)) => {
-                let Budget::WallTime(s) = t.budget else {
-                    unreachable!()
-                };
-                (Some(s), "its wall-time budget".to_string())
-            }
-            (Stage::Train(t), _) if matches!(t.budget, Budget::WallTimeOf(_)) => {
-                let Budget::WallTimeOf(other) = &t.budget else {
-                    unreachable!()
-                };
-                let s = stages
-                    .iter()
-                    .find(|e| e.stage == *other)
-                    .and_then(|e| e.seconds);
-                (s, format!("the wall time of `{other}`"))
-            }
-            (Stage::Train(t), Some(sp)) => {
-                let per = sp.per_unit().unwrap_or(0.0);
-                match t.budget {
-                    Budget::Steps(n) => {
-                        (Some(n as f64 * per), from(&sp, &format!("{n} decisions")))
-                    }
-                    Budget::Episodes(n) => {
+                Budget::Episodes(n) => match speed {
+                    Some(sp) => {
                         let len = sp.work / sp.episodes.max(1.0);
                         (
-                            Some(n as f64 * len * per),
-                            from(
+                            Some(*n as f64 * len * sp.per_unit()),
+                            basis(
+                                stage,
                                 &sp,
                                 &format!("{n} episodes × {len:.0} decisions (their mean length)"),
                             ),
                         )
                     }
-                    _ => unreachable!("wall-time budgets are handled above"),
-                }
-            }
-            (Stage::Collect(c), Some(sp)) => (
-                Some(c.steps as f64 * sp.per_unit().unwrap_or(0.0)),
-                from(&sp, &format!("{} frames", c.steps)),
-            ),
-            (Stage::Fit(f), Some(sp)) => {
+                    None => (None, UNMEASURED.into()),
+                },
+            },
+            Stage::Collect(c) => match speed {
+                Some(sp) => (
+                    Some(c.steps as f64 * sp.per_unit()),
+                    basis(stage, &sp, &format!("{} frames", c.steps)),
+                ),
+                None => (None, UNMEASURED.into()),
+            },
+            Stage::Fit(f) => {
                 let units = scenario::to_ron(&f.model).ok().and_then(|m| work_units(&m));
-                match units {
-                    Some(u) => (
-                        Some(u * sp.per_unit().unwrap_or(0.0)),
-                        from(&sp, &format!("{u} units")),
+                match (speed, units) {
+                    (None, _) => (None, UNMEASURED.into()),
+                    (Some(_), None) => (None, "the model gives no batches or steps".into()),
+                    (Some(sp), Some(u)) => (
+                        Some(u * sp.per_unit()),
+                        basis(stage, &sp, &format!("{u} units")),
                     ),
-                    None => (None, "the model gives no batches or steps".into()),
                 }
             }
-            (_, None) => (None, "no earlier run of this kind of stage".into()),
         };
         stages.push(StageEstimate {
             stage: stage.name().to_string(),
@@ -322,6 +314,19 @@ pub fn estimate(scenario: &Scenario, registry: &Registry, runs_root: &Path, jobs
         repetitions: scenario.repetitions,
         jobs: jobs.clamp(1, scenario.repetitions.max(1)),
     }
+}
+
+/// The basis of an estimate of stage kind `stage` that no earlier run measured.
+const UNMEASURED: &str = "no earlier run of this kind of stage";
+
+/// `12.3 ms/decision over 2 earlier stage(s): 4000 decisions`.
+fn basis(stage: &Stage, sp: &Speed, what: &str) -> String {
+    let rate = match stage {
+        Stage::Train(_) => format!("{:.1} ms/decision", 1e3 * sp.per_unit()),
+        Stage::Collect(_) => format!("{:.2} ms/frame", 1e3 * sp.per_unit()),
+        Stage::Fit(_) => format!("{:.3} s/unit", sp.per_unit()),
+    };
+    format!("{rate} over {} earlier stage(s): {what}", sp.stages)
 }
 
 #[cfg(test)]
