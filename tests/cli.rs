@@ -33,7 +33,8 @@ fn good_scenario_runs_and_writes_the_run_directory() {
     let mut lines = episodes.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "episode,env_steps,wall_time_s,return,length,shaped_return,loss,epsilon,mean_q,steps_per_s,env_time_s,shaper_time_s,agent_time_s,frames"
+        "episode,env_steps,wall_time_s,return,length,shaped_return,steps_per_s,env_time_s,shaper_time_s,agent_time_s,frames",
+        "a random agent declares no columns of its own"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 30);

@@ -8,6 +8,25 @@ use std::path::Path;
 /// Named scalar diagnostics (loss, mean Q, ε, …).
 pub type Metrics = BTreeMap<String, f64>;
 
+/// How an agent's column in `episodes.csv` summarises one training episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EpisodeSummary {
+    /// The mean, over the episode's updates, of the metric of this name that [`Agent::learn`]
+    /// returned (empty when no update ran).
+    MeanOfUpdates,
+    /// The value of this name in [`Agent::state_metrics`] at the episode's end.
+    StateAtEnd,
+}
+
+/// A column an agent adds to `episodes.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MetricColumn {
+    /// The column's name, also the metric's key.
+    pub name: &'static str,
+    /// Where its per-episode value comes from.
+    pub summary: EpisodeSummary,
+}
+
 /// How an agent should choose an action.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ActMode {
@@ -61,6 +80,11 @@ pub trait Agent: Send {
     fn state_metrics(&self) -> Metrics {
         Metrics::new()
     }
+    /// The agent's own columns of `episodes.csv`, in order (the runner writes them after
+    /// `shaped_return`). An agent without any has none.
+    fn metric_columns(&self) -> Vec<MetricColumn> {
+        Vec::new()
+    }
     /// State values `V(s) = max_a Q(s, a)` for a batch, for agents that have them.
     fn values(&mut self, _batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         Ok(None)
@@ -89,6 +113,9 @@ impl<A: Agent + ?Sized> Agent for Box<A> {
     }
     fn state_metrics(&self) -> Metrics {
         (**self).state_metrics()
+    }
+    fn metric_columns(&self) -> Vec<MetricColumn> {
+        (**self).metric_columns()
     }
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         (**self).values(batch)

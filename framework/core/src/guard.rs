@@ -112,6 +112,12 @@ impl<A: Agent> Agent for Guarded<A> {
         })
         .unwrap_or_default()
     }
+    fn metric_columns(&self) -> Vec<crate::agent::MetricColumn> {
+        catch(self.name, "metric_columns", || {
+            Ok(self.inner.metric_columns())
+        })
+        .unwrap_or_default()
+    }
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         catch(self.name, "values", || self.inner.values(batch))
     }

@@ -28,7 +28,7 @@ pub mod vec_env;
 pub mod wrappers;
 
 pub use abstraction::Abstraction;
-pub use agent::{ActMode, Agent, Metrics, Transition};
+pub use agent::{ActMode, Agent, EpisodeSummary, MetricColumn, Metrics, Transition};
 pub use bench::BenchRecord;
 pub use component::Component;
 pub use config::{

@@ -16,12 +16,24 @@ pub fn default_dir(base: &Path, name: &str) -> PathBuf {
     base.join(format!("{name}-{stamp}"))
 }
 
-/// Writes `contents` to `path` atomically (temporary file, fsync, rename).
+/// Writes `contents` to `path` atomically (temporary file, fsync, rename). Whatever is at the
+/// temporary path — a leftover file or a planted symlink — is removed first, and the temporary
+/// file is created anew (`O_EXCL`), so no symlink is followed.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     use std::io::Write;
     let tmp = path.with_extension("tmp");
-    let mut f =
-        std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    if let Ok(m) = std::fs::symlink_metadata(&tmp) {
+        let removed = match m.file_type().is_dir() {
+            true => std::fs::remove_dir_all(&tmp),
+            false => std::fs::remove_file(&tmp),
+        };
+        removed.with_context(|| format!("removing the leftover {}", tmp.display()))?;
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .with_context(|| format!("writing {}", tmp.display()))?;
     f.write_all(contents)?;
     f.sync_all()?;
     std::fs::rename(&tmp, path)

@@ -181,6 +181,10 @@ pub struct CollectStage {
     /// Wrappers applied before recording (e.g. `[Resize(64, 64)]`).
     #[serde(default)]
     pub view: Vec<Component<dyn WrapperConfig>>,
+    /// Also write `steps.rlds`: per frame the action, the reward that followed and whether the
+    /// episode ended after it (sequence models such as World Models' MDN-RNN need it).
+    #[serde(default)]
+    pub sequences: bool,
 }
 
 fn random_policy() -> CollectPolicy {

@@ -17,7 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rlrt_core::metrics::{Cell, MetricsTable};
 use rlrt_core::prelude::*;
-use rlrt_core::{anyhow, DType, Metrics, ObsData};
+use rlrt_core::{anyhow, DType, MetricColumn, Metrics, ObsData};
 use rlrt_nn::checkpoint::Tensors;
 use rlrt_nn::dfdx::prelude::{huber_loss, AsArray, Backward, Cpu, SelectTo, TensorFromVec};
 use rlrt_nn::nets::{QNetSpec, QNetwork};
@@ -433,6 +433,17 @@ impl Agent for DqnAgent {
             ("replay_size".to_string(), self.replay.len() as f64),
             ("updates".to_string(), self.updates as f64),
         ])
+    }
+
+    fn metric_columns(&self) -> Vec<MetricColumn> {
+        use rlrt_core::EpisodeSummary::{MeanOfUpdates, StateAtEnd};
+        [
+            ("loss", MeanOfUpdates),
+            ("epsilon", StateAtEnd),
+            ("mean_q", MeanOfUpdates),
+        ]
+        .map(|(name, summary)| MetricColumn { name, summary })
+        .to_vec()
     }
 
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {

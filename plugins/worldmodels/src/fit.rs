@@ -260,7 +260,7 @@ pub fn fit(cfg: &MdnRnnConfig, ctx: &FitContext<'_>) -> anyhow::Result<()> {
     let steps_path = data_dir.join("steps.rlds");
     let steps = read_steps(&Reader::open(&steps_path).with_context(|| {
         format!(
-            "the MDN-RNN needs the actions and episode ends in {} (written by Collect)",
+            "the MDN-RNN needs the actions and episode ends in {} (set `sequences: true` on the Collect stage that wrote the frames)",
             steps_path.display()
         )
     })?)?;
