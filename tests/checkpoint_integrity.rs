@@ -6,37 +6,12 @@ mod common;
 
 use common::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-/// A small CartPole DQN: 55 episodes, an evaluation every 10 and a final one at 55, checkpoints
-/// only when interrupted or done.
-const SETS: [&str; 14] = [
-    "--set",
-    "stages.train.budget=Episodes(55)",
-    "--set",
-    "stages.train.checkpoint_every=1000",
-    "--set",
-    "stages.train.eval=Eval(every_episodes: 10, episodes: 2)",
-    "--set",
-    "stages.train.agent.warmup_steps=300",
-    "--set",
-    "stages.train.agent.batch_size=32",
-    "--set",
-    "stages.train.agent.hidden=[32, 32]",
-    "--set",
-    "stages.train.agent.replay_capacity=5000",
-];
-
+/// The run of these tests: 55 episodes of a small CartPole DQN, an evaluation every 10 and a
+/// final one at 55, checkpoints only when interrupted or done.
 fn args(out: &Path) -> Vec<String> {
-    let scenario = root().join("scenarios/cartpole-dqn.ron");
-    let mut a = vec![
-        "run".to_string(),
-        scenario.display().to_string(),
-        "--out".into(),
-        out.display().to_string(),
-    ];
-    a.extend(SETS.iter().map(|s| s.to_string()));
-    a
+    small_cartpole_dqn(out, 55, 1000)
 }
 
 /// The whole run, uninterrupted.
@@ -48,26 +23,14 @@ fn full_run(out: &Path) {
 
 /// The run stopped by Ctrl-C after at least 8 episodes: the stage checkpoints and is unfinished.
 fn interrupted_run(out: &Path, cache: &Path) -> PathBuf {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rlrt"))
-        .args(args(out))
-        .env("RLRT_PLUGIN_PATH", plugin_dir())
-        .env("RLRT_CACHE", cache)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let csv = out.join("train/episodes.csv");
-    let started = std::time::Instant::now();
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 9 {
-        assert!(started.elapsed().as_secs() < 120, "no progress");
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    let child = spawn_rlrt(&args(out), cache);
+    wait_for_rows(&out.join("train/episodes.csv"), 8);
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();
     assert!(killed.success());
-    let status = child.wait().unwrap();
+    let status = { child }.wait().unwrap();
     assert_eq!(status.code(), Some(3), "an interrupted run exits 3");
     let stage = out.join("train");
     assert!(stage.join("checkpoint/runner.json").exists());

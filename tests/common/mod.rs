@@ -102,3 +102,53 @@ pub fn csv_without_time(path: &Path) -> Vec<Vec<String>> {
         })
         .collect()
 }
+
+/// `rlrt run scenarios/cartpole-dqn.ron --out OUT` made small: `episodes` episodes, a checkpoint
+/// every `checkpoint_every`, a greedy evaluation (2 episodes) every 10, a 32×32 network that
+/// starts learning after 300 steps.
+pub fn small_cartpole_dqn(out: &Path, episodes: u64, checkpoint_every: u64) -> Vec<String> {
+    let scenario = root().join("scenarios/cartpole-dqn.ron");
+    let mut args = vec![
+        "run".to_string(),
+        scenario.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    for set in [
+        format!("stages.train.budget=Episodes({episodes})"),
+        format!("stages.train.checkpoint_every={checkpoint_every}"),
+        "stages.train.eval=Eval(every_episodes: 10, episodes: 2)".into(),
+        "stages.train.agent.warmup_steps=300".into(),
+        "stages.train.agent.batch_size=32".into(),
+        "stages.train.agent.hidden=[32, 32]".into(),
+        "stages.train.agent.replay_capacity=5000".into(),
+    ] {
+        args.extend(["--set".to_string(), set]);
+    }
+    args
+}
+
+/// Starts `rlrt ARGS` in the background (output discarded), with the artifact cache in `cache`.
+pub fn spawn_rlrt(args: &[String], cache: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(args)
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .env("RLRT_CACHE", cache)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("rlrt starts")
+}
+
+/// Waits (at most two minutes) until `csv` has `rows` data rows.
+pub fn wait_for_rows(csv: &Path, rows: usize) {
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(csv).map_or(0, |t| t.lines().count()) < rows + 1 {
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "no progress in {}",
+            csv.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
