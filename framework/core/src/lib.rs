@@ -18,6 +18,7 @@ pub mod dataset;
 pub mod diagnose;
 pub mod env;
 pub mod guard;
+pub mod memory;
 pub mod metrics;
 pub mod obs;
 pub mod plugin;

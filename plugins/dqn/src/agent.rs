@@ -22,7 +22,7 @@ use rlrt_nn::checkpoint::Tensors;
 use rlrt_nn::dfdx::prelude::{huber_loss, AsArray, Backward, Cpu, SelectTo, TensorFromVec};
 use rlrt_nn::nets::{QNetSpec, QNetwork};
 use rlrt_nn::optim::{clip_grad_norm, grad_norm, Adam, AdamConfig};
-use std::io::{BufReader, BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Columns of `learn.csv` (one row per `log_every` learning steps, means over them).
@@ -112,6 +112,7 @@ impl DqnAgent {
             other => anyhow::bail!("Dqn needs Box observations, got {other:?}"),
         };
         let spec = q_net_spec(&cfg, obs_dtype, &obs_shape, n_actions)?;
+        crate::footprint::ensure_networks_fit(&spec, cfg.batch_size)?;
         let mut seeder = ChaCha8Rng::seed_from_u64(ctx.build.seed);
         let online = QNetwork::new(&spec, seeder.gen())?;
         let target = online.clone();
@@ -466,9 +467,7 @@ impl Agent for DqnAgent {
             .to_tensors("adam", &self.online.params(), &mut tensors);
         tensors.save(dir.join("networks.safetensors"))?;
 
-        let mut w = BufWriter::new(std::fs::File::create(dir.join("replay.bin"))?);
-        self.replay.write_to(&mut w)?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        self.replay.save(&dir.join("replay.bin"))?;
 
         let state = SavedState {
             config: self.cfg.clone(),
@@ -498,7 +497,8 @@ impl Agent for DqnAgent {
             let path = dir.join(name);
             std::fs::read(&path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))
         };
-        let state: SavedState = serde_json::from_slice(&read("state.json")?)?;
+        let state: SavedState = serde_json::from_slice(&read("state.json")?)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("state.json").display()))?;
         anyhow::ensure!(
             state.config == self.cfg,
             "the checkpoint in {} was written by a Dqn with a different configuration",
@@ -510,9 +510,7 @@ impl Agent for DqnAgent {
         self.adam
             .load_tensors("adam", &self.online.params(), &tensors)?;
         let path = dir.join("replay.bin");
-        let file = std::fs::File::open(&path)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        self.replay = ReplayBuffer::read_from(&mut BufReader::new(file))?;
+        self.replay = ReplayBuffer::load(&path, self.n_actions)?;
         anyhow::ensure!(
             self.replay.obs_len() == self.online.obs_len() && self.replay.stack() == state.stack,
             "{} does not match the agent's observations",

@@ -18,6 +18,7 @@
 
 pub mod agent;
 pub mod bench;
+pub mod footprint;
 pub mod replay;
 
 use rlrt_core::prelude::*;

@@ -22,11 +22,20 @@
 //! (the next observation of a transition is the observation of the one after it).
 //!
 //! All storage is allocated once, at its final size, when the buffer is created (the pages are
-//! only touched as frames arrive).
+//! only touched as frames arrive); a buffer larger than the memory available is refused first,
+//! with the capacity that fits.
+//!
+//! Saved (`replay.bin`, [`ReplayBuffer::save`]), the buffer is a little-endian header, the
+//! storage, and a CRC-32 of everything before it. [`ReplayBuffer::load`] checks the checksum, that
+//! the file's size is the one its header describes, and every index a sample could follow
+//! (frames of live transitions still in the ring, actions below the agent's action count) before
+//! the buffer is used, and names the file in every error.
 
 use rand::Rng;
-use rlrt_core::{anyhow, Obs, Result};
+use rlrt_core::anyhow::{self, Context};
+use rlrt_core::{Obs, Result};
 use std::io::{Read, Write};
+use std::path::Path;
 
 /// Extra frame slots, as a fraction `1/FRAME_HEADROOM` of the transition capacity, for the one
 /// extra frame every episode stores.
@@ -166,7 +175,31 @@ impl ReplayBuffer {
         anyhow::ensure!(stack >= 1, "stack depth must be at least 1");
         let frame_len = frame_shape.iter().product::<usize>();
         anyhow::ensure!(frame_len >= 1, "frames must have at least one element");
-        let frame_capacity = capacity + capacity.div_ceil(FRAME_HEADROOM) + stack + 1;
+        let frame_capacity = capacity
+            .checked_add(capacity.div_ceil(FRAME_HEADROOM) + stack + 1)
+            .ok_or_else(|| {
+                anyhow::anyhow!("replay buffer of {capacity} transitions is too large")
+            })?;
+        let element_bytes = if bytes { 1 } else { 4 };
+        let needed = frame_capacity as u128 * frame_len as u128 * element_bytes
+            + capacity as u128 * TRANSITION_BYTES as u128;
+        let per_transition = (1.0 + 1.0 / FRAME_HEADROOM as f64)
+            * (frame_len as u128 * element_bytes) as f64
+            + TRANSITION_BYTES as f64;
+        rlrt_core::memory::ensure_fits(
+            &format!(
+                "a replay buffer of {capacity} transitions ({} bytes each, frames of {frame_shape:?} {})",
+                per_transition.round(),
+                if bytes { "u8" } else { "f32" }
+            ),
+            needed,
+            |available| {
+                format!(
+                    "about `replay_capacity: {}` fits (half the memory available, leaving the rest to the networks and the envs); lower replay_capacity",
+                    ((available as f64 / 2.0) / per_transition) as u64
+                )
+            },
+        )?;
         let elements = frame_capacity.checked_mul(frame_len).ok_or_else(|| {
             anyhow::anyhow!("replay buffer of {capacity} transitions is too large")
         })?;
@@ -438,10 +471,36 @@ impl ReplayBuffer {
         batch
     }
 
-    /// Writes the whole buffer in a compact little-endian binary form.
+    /// Writes the whole buffer in a compact little-endian binary form, ending with a CRC-32 of
+    /// everything before it.
     pub fn write_to(&self, w: &mut impl Write) -> Result<()> {
+        let mut w = Checksummed::new(w);
         w.write_all(MAGIC)?;
-        let header = [
+        for v in self
+            .header()
+            .into_iter()
+            .chain(self.frame_shape.iter().map(|&d| d as u64))
+        {
+            w.write_all(&v.to_le_bytes())?;
+        }
+        match &self.frames {
+            Frames::U8(v) => w.write_all(v)?,
+            Frames::F32(v) => write_le(&mut w, v.iter().map(|x| x.to_le_bytes()))?,
+        }
+        write_le(&mut w, self.frame_of.iter().map(|x| x.to_le_bytes()))?;
+        write_le(&mut w, self.position.iter().map(|x| x.to_le_bytes()))?;
+        write_le(&mut w, self.actions.iter().map(|x| x.to_le_bytes()))?;
+        write_le(&mut w, self.rewards.iter().map(|x| x.to_le_bytes()))?;
+        write_le(&mut w, self.shaped.iter().map(|x| x.to_le_bytes()))?;
+        w.write_all(&self.flags)?;
+        let crc = w.hasher.clone().finalize();
+        w.inner.write_all(&crc.to_le_bytes())?;
+        Ok(())
+    }
+
+    /// The header fields, in file order.
+    fn header(&self) -> [u64; HEADER_FIELDS] {
+        [
             self.capacity as u64,
             self.stack as u64,
             self.frame_shape.len() as u64,
@@ -454,83 +513,250 @@ impl ReplayBuffer {
             self.current_position as u64,
             self.frames.len() as u64,
             self.frame_of.len() as u64,
-        ];
-        for v in header
-            .into_iter()
-            .chain(self.frame_shape.iter().map(|&d| d as u64))
-        {
-            w.write_all(&v.to_le_bytes())?;
-        }
-        match &self.frames {
-            Frames::U8(v) => w.write_all(v)?,
-            Frames::F32(v) => write_le(w, v.iter().map(|x| x.to_le_bytes()))?,
-        }
-        write_le(w, self.frame_of.iter().map(|x| x.to_le_bytes()))?;
-        write_le(w, self.position.iter().map(|x| x.to_le_bytes()))?;
-        write_le(w, self.actions.iter().map(|x| x.to_le_bytes()))?;
-        write_le(w, self.rewards.iter().map(|x| x.to_le_bytes()))?;
-        write_le(w, self.shaped.iter().map(|x| x.to_le_bytes()))?;
-        w.write_all(&self.flags)?;
-        Ok(())
+        ]
     }
 
-    /// Reads a buffer written by [`ReplayBuffer::write_to`].
+    /// Writes the buffer to `path` and syncs it to disk; errors name the file.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let write = || -> Result<()> {
+            let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+            self.write_to(&mut w)?;
+            w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+            Ok(())
+        };
+        write().with_context(|| format!("writing the replay buffer {}", path.display()))
+    }
+
+    /// Reads a buffer saved by [`ReplayBuffer::save`] for an agent with `n_actions` actions,
+    /// checking it whole before it is used; errors name the file and say what is wrong.
+    pub fn load(path: &Path, n_actions: usize) -> Result<ReplayBuffer> {
+        let read = || -> Result<ReplayBuffer> {
+            let file = std::fs::File::open(path)?;
+            let len = file.metadata()?.len();
+            let buf = ReplayBuffer::read_checked(&mut std::io::BufReader::new(file), Some(len))?;
+            buf.check_actions(n_actions)?;
+            Ok(buf)
+        };
+        read().with_context(|| {
+            format!(
+                "the replay buffer {} cannot be used (delete the checkpoint to restart the stage, or restore the file)",
+                path.display()
+            )
+        })
+    }
+
+    /// Reads a buffer written by [`ReplayBuffer::write_to`], checking its checksum and every
+    /// index in it.
     pub fn read_from(r: &mut impl Read) -> Result<ReplayBuffer> {
+        ReplayBuffer::read_checked(r, None)
+    }
+
+    /// [`ReplayBuffer::read_from`], also checking that the input is `len` bytes long when known
+    /// (before any storage is allocated).
+    fn read_checked(r: &mut impl Read, len: Option<u64>) -> Result<ReplayBuffer> {
+        let mut r = Checksummed::new(r);
         let mut magic = [0u8; 8];
-        r.read_exact(&mut magic)?;
-        anyhow::ensure!(
-            &magic == MAGIC,
-            "not an rlrt replay buffer (or a different version)"
-        );
-        let mut h = [0u64; 12];
+        r.read_exact(&mut magic)
+            .context("the file is shorter than its header")?;
+        // Version 1 is version 2 without the checksum.
+        let checksummed = match &magic {
+            m if m == MAGIC => true,
+            m if m == MAGIC_V1 => false,
+            _ => anyhow::bail!(
+                "not an rlrt replay buffer (or a different version): it does not start with {:?}",
+                std::str::from_utf8(MAGIC).unwrap_or_default()
+            ),
+        };
+        let mut h = [0u64; HEADER_FIELDS];
         for v in h.iter_mut() {
-            *v = read_u64(r)?;
+            *v = read_u64(&mut r).context("the file is shorter than its header")?;
         }
         let [capacity, stack, rank, bytes, frames_written, first, end, open, current_frame, current_position, n_frames, n_slots] =
             h;
+        anyhow::ensure!(
+            (1..=MAX_RANK).contains(&rank) && bytes <= 1 && open <= 1,
+            "the header is invalid (frame rank {rank}, byte flag {bytes}, open flag {open})"
+        );
         let frame_shape: Vec<usize> = (0..rank)
-            .map(|_| read_u64(r).map(|d| d as usize))
-            .collect::<Result<_>>()?;
+            .map(|_| read_u64(&mut r).map(|d| d as usize))
+            .collect::<Result<_>>()
+            .context("the file is shorter than its header")?;
+        let element_bytes: u128 = if bytes == 1 { 1 } else { 4 };
+        let header_bytes = (MAGIC.len() + 8 * (HEADER_FIELDS + rank as usize)) as u128;
+        let expected = header_bytes
+            + n_frames as u128 * element_bytes
+            + n_slots as u128 * TRANSITION_BYTES as u128
+            + if checksummed { CHECKSUM_BYTES } else { 0 };
+        if let Some(len) = len {
+            anyhow::ensure!(
+                expected == len as u128,
+                "the file has {len} bytes but its header describes {expected} (truncated or overwritten?)"
+            );
+        }
+        anyhow::ensure!(
+            capacity >= 1
+                && stack >= 1
+                && capacity <= usize::MAX as u64
+                && stack <= usize::MAX as u64,
+            "the header is invalid (capacity {capacity}, stack {stack})"
+        );
         let mut buf =
             ReplayBuffer::new(capacity as usize, stack as usize, &frame_shape, bytes == 1)?;
+        let frames_stored = frames_written.min(buf.frame_capacity as u64);
         anyhow::ensure!(
-            n_frames as usize <= buf.frame_capacity * buf.frame_len
-                && n_slots <= capacity
-                && first <= end,
-            "replay buffer file is inconsistent"
+            n_frames == frames_stored.saturating_mul(buf.frame_len as u64)
+                && n_slots == end.min(capacity)
+                && first <= end
+                && end - first <= capacity
+                && current_position <= u32::MAX as u64,
+            "the header is inconsistent ({n_frames} frame elements for {frames_written} frames, \
+             {n_slots} slots, transitions {first}..{end}, capacity {capacity})"
         );
         match &mut buf.frames {
             Frames::U8(v) => {
                 v.resize(n_frames as usize, 0);
                 r.read_exact(v)?;
             }
-            Frames::F32(v) => v.extend(read_le::<4>(r, n_frames as usize)?.map(f32::from_le_bytes)),
+            Frames::F32(v) => {
+                v.extend(read_le::<4>(&mut r, n_frames as usize)?.map(f32::from_le_bytes))
+            }
         }
         let n = n_slots as usize;
         buf.frame_of
-            .extend(read_le::<8>(r, n)?.map(u64::from_le_bytes));
+            .extend(read_le::<8>(&mut r, n)?.map(u64::from_le_bytes));
         buf.position
-            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+            .extend(read_le::<4>(&mut r, n)?.map(u32::from_le_bytes));
         buf.actions
-            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+            .extend(read_le::<4>(&mut r, n)?.map(u32::from_le_bytes));
         buf.rewards
-            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+            .extend(read_le::<4>(&mut r, n)?.map(f32::from_le_bytes));
         buf.shaped
-            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+            .extend(read_le::<4>(&mut r, n)?.map(f32::from_le_bytes));
         buf.flags.resize(n, 0);
         r.read_exact(&mut buf.flags)?;
+        if checksummed {
+            let computed = r.hasher.clone().finalize();
+            let mut stored = [0u8; 4];
+            r.inner
+                .read_exact(&mut stored)
+                .context("the file ends before its checksum")?;
+            anyhow::ensure!(
+                u32::from_le_bytes(stored) == computed,
+                "its checksum does not match its contents (the file was changed or damaged)"
+            );
+        }
         buf.frames_written = frames_written;
         buf.first = first;
         buf.end = end;
         buf.open = open == 1;
         buf.current_frame = current_frame;
         buf.current_position = current_position as u32;
+        buf.check_indices()?;
         Ok(buf)
+    }
+
+    /// Checks that every frame a live transition or the open episode refers to is in the ring,
+    /// and that the flags and rewards are valid: what [`ReplayBuffer::sample`] relies on.
+    fn check_indices(&self) -> Result<()> {
+        let oldest_kept = self
+            .frames_written
+            .saturating_sub(self.frame_capacity as u64);
+        for t in self.first..self.end {
+            let slot = (t % self.capacity as u64) as usize;
+            let (frame, position) = (self.frame_of[slot], self.position[slot] as u64);
+            let back = (self.stack as u64 - 1).min(position);
+            anyhow::ensure!(
+                frame >= back
+                    && frame - back >= oldest_kept
+                    && frame
+                        .checked_add(1)
+                        .is_some_and(|next| next < self.frames_written),
+                "transition {t} refers to frame {frame} (position {position}), outside the frames \
+                 {oldest_kept}..{} the buffer holds",
+                self.frames_written
+            );
+            anyhow::ensure!(
+                self.flags[slot] & !(TERMINATED | TRUNCATED) == 0,
+                "transition {t} has invalid flags {}",
+                self.flags[slot]
+            );
+            anyhow::ensure!(
+                self.rewards[slot].is_finite() && self.shaped[slot].is_finite(),
+                "transition {t} has a non-finite reward ({}, shaped {})",
+                self.rewards[slot],
+                self.shaped[slot]
+            );
+        }
+        if self.open {
+            anyhow::ensure!(
+                self.frames_written >= 1 && self.current_frame == self.frames_written - 1,
+                "the open episode's frame {} is not the newest frame ({} written)",
+                self.current_frame,
+                self.frames_written
+            );
+        }
+        Ok(())
+    }
+
+    /// Checks that every live transition's action is below `n_actions`.
+    pub fn check_actions(&self, n_actions: usize) -> Result<()> {
+        for t in self.first..self.end {
+            let slot = (t % self.capacity as u64) as usize;
+            anyhow::ensure!(
+                (self.actions[slot] as usize) < n_actions,
+                "transition {t} has action {}, but the agent has {n_actions} actions",
+                self.actions[slot]
+            );
+        }
+        Ok(())
     }
 }
 
-/// First bytes of a saved replay buffer (format version 1).
-const MAGIC: &[u8; 8] = b"RLRTRPL1";
+/// Number of `u64` header fields after the magic number.
+const HEADER_FIELDS: usize = 12;
+/// Most axes a stored frame may have.
+const MAX_RANK: u64 = 8;
+/// Bytes of the trailing CRC-32.
+const CHECKSUM_BYTES: u128 = 4;
+
+/// A reader or writer that keeps a CRC-32 of the bytes that pass through it.
+struct Checksummed<T> {
+    inner: T,
+    hasher: crc32fast::Hasher,
+}
+
+impl<T> Checksummed<T> {
+    fn new(inner: T) -> Self {
+        Checksummed {
+            inner,
+            hasher: crc32fast::Hasher::new(),
+        }
+    }
+}
+
+impl<W: Write> Write for Checksummed<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl<R: Read> Read for Checksummed<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+}
+
+/// First bytes of a saved replay buffer (format version 2: version 1 with a trailing CRC-32).
+const MAGIC: &[u8; 8] = b"RLRTRPL2";
+/// First bytes of a replay buffer saved in format version 1 (no checksum), still read.
+const MAGIC_V1: &[u8; 8] = b"RLRTRPL1";
 
 /// Writes `src` at element `at` of a ring that grows by appending until full.
 fn write_slot<T: Copy>(store: &mut Vec<T>, at: usize, src: &[T]) {

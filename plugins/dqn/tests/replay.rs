@@ -286,3 +286,110 @@ fn float_frames_round_trip_and_wrong_frames_are_errors() {
     buf.write_to(&mut bytes).unwrap();
     assert_eq!(ReplayBuffer::read_from(&mut bytes.as_slice()).unwrap(), buf);
 }
+
+/// A saved buffer of six truncated episodes and an open one, and its bytes.
+fn saved() -> (ReplayBuffer, Vec<u8>) {
+    let mut buf = ReplayBuffer::new(25, K, &[SIDE, SIDE], true).unwrap();
+    for e in 0..6 {
+        push_episode(&mut buf, e, 4 + e, End::Truncated);
+    }
+    let mut bytes = Vec::new();
+    buf.write_to(&mut bytes).unwrap();
+    (buf, bytes)
+}
+
+/// Replaces the trailing CRC-32 with the one of the (edited) contents, as a careful forger would.
+fn reseal(bytes: &mut [u8]) {
+    let n = bytes.len() - 4;
+    let crc = crc32fast::hash(&bytes[..n]);
+    bytes[n..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// Byte offset of the `index`-th `u64` header field (after the 8-byte magic number).
+fn header_field(index: usize) -> usize {
+    8 + 8 * index
+}
+
+#[test]
+fn a_flipped_byte_fails_the_checksum_and_a_resealed_bad_index_is_refused() {
+    let (buf, bytes) = saved();
+    let header = 8 + 8 * (12 + 2);
+    let mut flipped = bytes.clone();
+    flipped[header + 5] ^= 0x40;
+    let e = ReplayBuffer::read_from(&mut flipped.as_slice()).unwrap_err();
+    assert!(
+        format!("{e:#}").contains("checksum does not match"),
+        "{e:#}"
+    );
+
+    // The first live transition's frame index points past every written frame.
+    let n_frame_bytes = u64::from_le_bytes(
+        bytes[header_field(10)..header_field(10) + 8]
+            .try_into()
+            .unwrap(),
+    ) as usize;
+    let frame_of = header + n_frame_bytes;
+    let mut forged = bytes.clone();
+    forged[frame_of..frame_of + 8].copy_from_slice(&1_000_000u64.to_le_bytes());
+    reseal(&mut forged);
+    let e = ReplayBuffer::read_from(&mut forged.as_slice()).unwrap_err();
+    assert!(
+        format!("{e:#}").contains("refers to frame 1000000"),
+        "{e:#}"
+    );
+
+    // An action the agent does not have.
+    let actions = frame_of + 25 * (8 + 4);
+    let mut forged = bytes.clone();
+    forged[actions..actions + 4].copy_from_slice(&7u32.to_le_bytes());
+    reseal(&mut forged);
+    let back = ReplayBuffer::read_from(&mut forged.as_slice()).unwrap();
+    let e = back.check_actions(3).unwrap_err();
+    assert!(e.to_string().contains("has action 7"), "{e}");
+    assert!(buf.check_actions(3).is_ok());
+}
+
+#[test]
+fn load_names_the_file_and_refuses_truncated_or_random_files() {
+    let (buf, bytes) = saved();
+    let dir = std::env::temp_dir().join(format!("rlrt-replay-load-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("replay.bin");
+    buf.save(&path).unwrap();
+    assert_eq!(ReplayBuffer::load(&path, 3).unwrap(), buf);
+
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = format!("{:#}", ReplayBuffer::load(&path, 3).unwrap_err());
+    assert!(e.contains(&path.display().to_string()), "{e}");
+    assert!(e.contains("truncated or overwritten"), "{e}");
+
+    // Random bytes after a valid magic number and header length.
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut random = bytes.clone();
+    rand::RngCore::fill_bytes(&mut rng, &mut random[8..]);
+    std::fs::write(&path, &random).unwrap();
+    let e = format!("{:#}", ReplayBuffer::load(&path, 3).unwrap_err());
+    assert!(e.contains(&path.display().to_string()), "{e}");
+
+    // A capacity no machine has memory for is refused before anything is allocated.
+    let mut huge = bytes.clone();
+    huge[header_field(0)..header_field(0) + 8].copy_from_slice(&(1u64 << 50).to_le_bytes());
+    huge[header_field(11)..header_field(11) + 8].copy_from_slice(&0u64.to_le_bytes());
+    let e = format!(
+        "{:#}",
+        ReplayBuffer::read_from(&mut huge.as_slice()).unwrap_err()
+    );
+    assert!(e.contains("is available"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_buffer_larger_than_memory_is_refused_with_the_capacity_that_fits() {
+    let e = ReplayBuffer::new(100_000_000_000, 4, &[96, 96], true).unwrap_err();
+    let e = e.to_string();
+    assert!(
+        e.contains("a replay buffer of 100000000000 transitions"),
+        "{e}"
+    );
+    assert!(e.contains("fits; lower replay_capacity"), "{e}");
+}
