@@ -60,23 +60,52 @@ pub fn list(args: PluginsArgs) -> Result<ExitCode> {
     let dirs = loader::search_path(&args.paths);
     let builtin = session::builtin_registry();
     let found = loader::discover(&dirs);
+    // Each name's first copy on the path that loads is listed; broken or stale copies before it
+    // are listed as skipped, with why.
     let mut plugins = Vec::new();
     for (name, file) in &found {
+        let copies = loader::find(name, &dirs).unwrap_or_else(|_| vec![file.clone()]);
+        let mut skipped = Vec::new();
+        let mut loaded = None;
         let mut registry = Registry::new();
-        let loaded = loader::load(name, file, &mut registry);
-        plugins.push((name.clone(), file.clone(), loaded, registry));
+        for copy in &copies {
+            let mut r = Registry::new();
+            match loader::load(name, copy, &mut r) {
+                Ok(p) => {
+                    loaded = Some((copy.clone(), p));
+                    registry = r;
+                    break;
+                }
+                Err(e) => skipped.push((copy.clone(), e)),
+            }
+        }
+        let (file, loaded) = match loaded {
+            Some((copy, p)) => (copy, Ok(p)),
+            None => {
+                let (copy, e) = skipped.remove(0);
+                (copy, Err(e))
+            }
+        };
+        plugins.push((name.clone(), file, loaded, registry, skipped));
     }
     if args.json {
         let doc = serde_json::json!({
             "search_path": dirs,
             "builtin": components_json(&builtin),
-            "plugins": plugins.iter().map(|(name, file, loaded, registry)| match loaded {
-                Ok(p) => serde_json::json!({
-                    "name": name, "package": p.package, "version": p.version, "file": file,
-                    "components": components_json(registry),
-                    "benchmarks": registry.benchmarks.iter().map(|b| b.name).collect::<Vec<_>>(),
-                }),
-                Err(e) => serde_json::json!({"name": name, "file": file, "error": e.to_string()}),
+            "plugins": plugins.iter().map(|(name, file, loaded, registry, skipped)| {
+                let skipped: Vec<serde_json::Value> = skipped
+                    .iter()
+                    .map(|(f, e)| serde_json::json!({"file": f, "error": e.to_string()}))
+                    .collect();
+                match loaded {
+                    Ok(p) => serde_json::json!({
+                        "name": name, "package": p.package, "version": p.version, "file": file,
+                        "components": components_json(registry),
+                        "benchmarks": registry.benchmarks.iter().map(|b| b.name).collect::<Vec<_>>(),
+                        "skipped": skipped,
+                    }),
+                    Err(e) => serde_json::json!({"name": name, "file": file, "error": e.to_string(), "skipped": skipped}),
+                }
             }).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -96,7 +125,10 @@ pub fn list(args: PluginsArgs) -> Result<ExitCode> {
             "\nno plugins found: build them with `cargo build --release`, or set RLRT_PLUGIN_PATH"
         );
     }
-    for (name, file, loaded, registry) in &plugins {
+    for (name, file, loaded, registry, skipped) in &plugins {
+        for (f, e) in skipped {
+            println!("\n{name} — skipped {}: {e}", f.display());
+        }
         match loaded {
             Ok(p) => {
                 println!(

@@ -1,10 +1,18 @@
 //! Finding, checking and loading plugin libraries.
 //!
-//! A plugin is a `cdylib` exporting a [`PluginDeclaration`] named `rlrt_plugin_<crate name>`.
-//! Every field of the declaration is compared with the host's own before the entry function is
-//! called; libraries are never unloaded (vtables and strings point into them).
+//! A plugin is a `cdylib` with an rlrt manifest in its ELF section `.rlrt_plugin` and a
+//! [`PluginDeclaration`] exported as `rlrt_plugin_<crate name>` (both written by
+//! `export_plugin!`, see [`rlrt_core::plugin`]). Before the library is loaded, the file itself
+//! is checked ([`inspect`]): a well-formed ELF shared library for this machine whose every
+//! segment and section lies inside the file (a truncated copy would crash the process when
+//! mapped), with a manifest that matches this host and the declaration symbol. Only then is it
+//! loaded, so a foreign library, a truncated one or one built from other sources runs none of its
+//! code. After loading, every field of the declaration is compared with the host's own again
+//! before the entry function is called; libraries are never unloaded (vtables and strings point
+//! into them).
 
-use rlrt_core::plugin::{self, PluginDeclaration, DECLARATION_VERSION, MAGIC};
+use object::{Object, ObjectSection, ObjectSegment, ObjectSymbol};
+use rlrt_core::plugin::{self, Manifest, PluginDeclaration, DECLARATION_VERSION, MAGIC};
 use rlrt_core::{Registrar, Registry};
 use std::path::{Path, PathBuf};
 
@@ -31,13 +39,21 @@ pub enum PluginError {
         /// The loader's explanation.
         reason: String,
     },
-    /// The library has no declaration.
-    #[error("{} is not an rlrt plugin: it exports no `{symbol}`\n  fix: end the plugin's lib.rs with `rlrt_core::export_plugin!(register);`", file.display())]
+    /// The file is not a well-formed shared library for this machine (e.g. a truncated copy).
+    #[error("{} is not a usable library: {reason}\n  fix: rebuild it (`cargo build --release` in the workspace) or remove it; a truncated library is what an interrupted copy or a full disk leaves", file.display())]
+    Malformed {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The library has no manifest or no declaration.
+    #[error("{} is not an rlrt plugin: it has no {missing}; it was refused before any of its code ran\n  fix: end the plugin's lib.rs with `rlrt_core::export_plugin!(register);` (the names are derived from the library's crate name, so a renamed file is not found)", file.display())]
     NotAPlugin {
         /// The file.
         file: PathBuf,
-        /// The symbol looked for.
-        symbol: String,
+        /// What is missing (the manifest section or the declaration symbol).
+        missing: String,
     },
     /// The declaration does not match this host.
     #[error("plugin {} does not match this rlrt: {what}\n  fix: {fix}", file.display())]
@@ -208,9 +224,133 @@ pub fn load(name: &str, file: &Path, registry: &mut Registry) -> Result<LoadedPl
     })
 }
 
-/// Opens the library (never to be closed) and checks its declaration field by field.
+/// The build command of this host's profile, for fixes.
+fn build_command() -> &'static str {
+    if plugin::BUILD_PROFILE.starts_with("release") {
+        "cargo build --release"
+    } else {
+        "cargo build"
+    }
+}
+
+/// How to rebuild a plugin that does not match.
+fn rebuild_fix() -> String {
+    let build = build_command();
+    format!(
+        "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
+         (in this workspace: `{build}`; out of tree: `{build}` in the plugin's directory, with its \
+         rlrt-core path dependency pointing at this checkout)"
+    )
+}
+
+/// Checks a plugin file without loading it and returns its manifest: an ELF shared library of
+/// this machine's class and byte order, every segment and section inside the file, an rlrt
+/// manifest that matches this host, and the declaration symbol `rlrt_plugin_<crate name>`.
+pub fn inspect(file: &Path) -> Result<Manifest, PluginError> {
+    let malformed = |reason: String| PluginError::Malformed {
+        file: file.to_path_buf(),
+        reason,
+    };
+    let f = std::fs::File::open(file).map_err(|e| PluginError::Open {
+        file: file.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let len = f
+        .metadata()
+        .map_err(|e| malformed(format!("cannot read its size: {e}")))?
+        .len();
+    let cache = object::ReadCache::new(f);
+    let elf = object::File::parse(&cache).map_err(|e| {
+        malformed(format!(
+            "not a well-formed ELF shared library ({e}; the file has {len} bytes: truncated?)"
+        ))
+    })?;
+    if elf.format() != object::BinaryFormat::Elf
+        || elf.kind() != object::ObjectKind::Dynamic
+        || elf.is_64() != cfg!(target_pointer_width = "64")
+        || elf.is_little_endian() != cfg!(target_endian = "little")
+    {
+        return Err(malformed(format!(
+            "not a {}-bit {}-endian ELF shared library (it is {:?} {:?}, {})",
+            usize::BITS,
+            if cfg!(target_endian = "little") {
+                "little"
+            } else {
+                "big"
+            },
+            elf.format(),
+            elf.kind(),
+            if elf.is_64() { "64-bit" } else { "32-bit" },
+        )));
+    }
+    let outside = |what: String, (offset, size): (u64, u64)| {
+        offset
+            .checked_add(size)
+            .is_none_or(|end| end > len)
+            .then(|| {
+                malformed(format!(
+                    "{what} ends at byte {} but the file has {len} bytes (truncated?)",
+                    offset.saturating_add(size)
+                ))
+            })
+    };
+    for (i, segment) in elf.segments().enumerate() {
+        if let Some(e) = outside(format!("segment {i}"), segment.file_range()) {
+            return Err(e);
+        }
+    }
+    for section in elf.sections() {
+        let name = section.name().unwrap_or("?").to_string();
+        if let Some(range) = section.file_range() {
+            if let Some(e) = outside(format!("section `{name}`"), range) {
+                return Err(e);
+            }
+        }
+    }
+    let not_a_plugin = |missing: String| PluginError::NotAPlugin {
+        file: file.to_path_buf(),
+        missing,
+    };
+    let section = elf
+        .section_by_name(plugin::MANIFEST_SECTION)
+        .ok_or_else(|| not_a_plugin(format!("`{}` manifest section", plugin::MANIFEST_SECTION)))?;
+    let bytes = section.data().map_err(|e| {
+        malformed(format!(
+            "its `{}` section cannot be read: {e}",
+            plugin::MANIFEST_SECTION
+        ))
+    })?;
+    let manifest = Manifest::parse(bytes).map_err(|reason| PluginError::Mismatch {
+        file: file.to_path_buf(),
+        what: format!(
+            "its `{}` manifest is unreadable: {reason}",
+            plugin::MANIFEST_SECTION
+        ),
+        fix: rebuild_fix(),
+    })?;
+    if let Some((what, theirs, ours)) = manifest.differences().into_iter().next() {
+        return Err(PluginError::Mismatch {
+            file: file.to_path_buf(),
+            what: format!("{what} differs: plugin has `{theirs}`, rlrt has `{ours}`"),
+            fix: rebuild_fix(),
+        });
+    }
+    let symbol = plugin::declaration_symbol(&crate_name(file));
+    if !elf
+        .dynamic_symbols()
+        .any(|s| s.is_definition() && s.name_bytes().is_ok_and(|n| n == symbol.as_bytes()))
+    {
+        return Err(not_a_plugin(format!("exported `{symbol}` declaration")));
+    }
+    Ok(manifest)
+}
+
+/// Checks the file ([`inspect`]), opens the library (never to be closed) and checks its
+/// declaration field by field.
 fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError> {
-    // SAFETY: loading runs the library's initialisers; rlrt plugins have none beyond Rust's own.
+    inspect(file)?;
+    // SAFETY: the file passed `inspect`: a well-formed library built by this toolchain from these
+    // core sources, whose initialisers are Rust's own.
     let lib = unsafe { libloading::Library::new(file) }.map_err(|e| PluginError::Open {
         file: file.to_path_buf(),
         reason: std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string()),
@@ -223,7 +363,7 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
         Err(_) => {
             return Err(PluginError::NotAPlugin {
                 file: file.to_path_buf(),
-                symbol,
+                missing: format!("exported `{symbol}` declaration"),
             })
         }
     };
@@ -232,16 +372,7 @@ fn open_and_check(file: &Path) -> Result<&'static PluginDeclaration, PluginError
         what,
         fix: fix.into(),
     };
-    let build = if plugin::BUILD_PROFILE.starts_with("release") {
-        "cargo build --release"
-    } else {
-        "cargo build"
-    };
-    let rebuild = format!(
-        "rebuild the plugin with the same toolchain, profile and rlrt sources as this rlrt \
-         (in this workspace: `{build}`; out of tree: `{build}` in the plugin's directory, with its \
-         rlrt-core path dependency pointing at this checkout)"
-    );
+    let rebuild = rebuild_fix();
     let rebuild = rebuild.as_str();
     // SAFETY: the first 16 bytes of every declaration version are magic, version and size.
     let (magic, version, size) = unsafe {
