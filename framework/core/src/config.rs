@@ -19,6 +19,55 @@ pub trait Validate {
     fn validate(&self) -> std::result::Result<(), String> {
         Ok(())
     }
+    /// The stages of the same scenario this config names (`Lpsa(values: "abstract")`): each must
+    /// be an earlier stage of the given kind, which `rlrt check` verifies before anything runs.
+    fn stage_refs(&self) -> Vec<StageRef> {
+        Vec::new()
+    }
+}
+
+/// The kinds of scenario stage a config can refer to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageKind {
+    /// `Train(...)`: a trained agent.
+    Train,
+    /// `Collect(...)`: a dataset.
+    Collect,
+    /// `Fit(...)`: a fitted abstraction.
+    Fit,
+}
+
+impl StageKind {
+    /// The stage's name in scenarios (`Train`, `Collect`, `Fit`).
+    pub fn label(self) -> &'static str {
+        match self {
+            StageKind::Train => "Train",
+            StageKind::Collect => "Collect",
+            StageKind::Fit => "Fit",
+        }
+    }
+}
+
+/// A reference from a config to another stage of the scenario.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StageRef {
+    /// The config field that holds it (`values`), for messages.
+    pub field: &'static str,
+    /// The stage named.
+    pub stage: String,
+    /// The kind of stage it must be.
+    pub kind: StageKind,
+}
+
+impl StageRef {
+    /// A reference in `field` to the stage `stage` of kind `kind`.
+    pub fn new(field: &'static str, stage: &str, kind: StageKind) -> StageRef {
+        StageRef {
+            field,
+            stage: stage.to_string(),
+            kind,
+        }
+    }
 }
 
 /// Configuration of an environment.

@@ -60,6 +60,12 @@ impl<T: Validate> Validate for Guarded<T> {
     fn validate(&self) -> std::result::Result<(), String> {
         self.inner.validate()
     }
+    fn stage_refs(&self) -> Vec<crate::StageRef> {
+        catch(self.name, "stage_refs", || Ok(self.inner.stage_refs())).unwrap_or_else(|e| {
+            tracing::error!("{e}");
+            Vec::new()
+        })
+    }
 }
 
 impl<E: Env> Env for Guarded<E> {

@@ -33,7 +33,8 @@ pub use agent::{ActMode, Agent, Metrics, Transition};
 pub use bench::BenchRecord;
 pub use component::Component;
 pub use config::{
-    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
+    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, StageKind, StageRef, Validate,
+    WrapperConfig,
 };
 pub use context::{AgentContext, Artifacts, BuildContext, FitContext, Progress, ShaperContext};
 pub use env::{Env, Info, Step};

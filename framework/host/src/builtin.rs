@@ -30,7 +30,15 @@ pub fn register(r: &mut Registrar<'_>) {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Encode(pub String);
 
-impl Validate for Encode {}
+impl Validate for Encode {
+    fn stage_refs(&self) -> Vec<rlrt_core::StageRef> {
+        vec![rlrt_core::StageRef::new(
+            "Encode",
+            &self.0,
+            rlrt_core::StageKind::Fit,
+        )]
+    }
+}
 
 impl WrapperConfig for Encode {
     fn wrap(&self, env: Box<dyn Env>, ctx: &BuildContext<'_>) -> Result<Box<dyn Env>> {

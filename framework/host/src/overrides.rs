@@ -7,18 +7,59 @@ use anyhow::{bail, Context, Result};
 
 /// Applies every `path=value` in `sets` to `text`.
 pub fn apply(text: &str, sets: &[String]) -> Result<String> {
+    apply_tracked(text, sets).map(|(text, _)| text)
+}
+
+/// Where a `--set` put its value in the edited text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Applied {
+    /// The `--set` argument, as given.
+    pub set: String,
+    /// The byte range of its value (or inserted field) in the final text.
+    pub range: std::ops::Range<usize>,
+}
+
+/// Like [`apply`], also returning where each `--set` wrote, so an error inside a value given on
+/// the command line can be blamed on that `--set` instead of on a line of the file.
+pub fn apply_tracked(text: &str, sets: &[String]) -> Result<(String, Vec<Applied>)> {
     let mut text = text.to_string();
+    let mut applied: Vec<Applied> = Vec::new();
     for set in sets {
         let (path, value) = set
             .split_once('=')
-            .with_context(|| format!("`--set {set}`: expected PATH=VALUE"))?;
-        text = apply_one(&text, path.trim(), value.trim())
-            .with_context(|| format!("`--set {set}`"))?;
+            .with_context(|| format!("`--set {set}`: expected PATH=VALUE, e.g. `--set seed=3`"))?;
+        let (path, value) = (path.trim(), value.trim());
+        if path.split('.').any(str::is_empty) {
+            bail!(
+                "`--set {set}`: the path before `=` {}; expected PATH=VALUE with a dot-separated path of field names, list indices or stage names, e.g. `--set stages.train.budget=Episodes(5)`",
+                if path.is_empty() { "is empty".to_string() } else { format!("`{path}` has an empty part") }
+            );
+        }
+        if value.is_empty() {
+            bail!("`--set {set}`: the value after `=` is empty; expected PATH=VALUE, e.g. `--set seed=3`");
+        }
+        let (edited, range) =
+            apply_one(&text, path, value).with_context(|| format!("`--set {set}`"))?;
+        let delta = edited.len() as isize - text.len() as isize;
+        for a in &mut applied {
+            if a.range.start >= range.start {
+                a.range.start = (a.range.start as isize + delta) as usize;
+                a.range.end = (a.range.end as isize + delta) as usize;
+            }
+        }
+        // A value that replaced an earlier `--set`'s value takes its place.
+        applied.retain(|a| a.range.end <= range.start || a.range.start >= range.end);
+        applied.push(Applied {
+            set: set.clone(),
+            range,
+        });
+        text = edited;
     }
-    Ok(text)
+    Ok((text, applied))
 }
 
-fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
+/// Applies one override; returns the edited text and the byte range the value now occupies.
+fn apply_one(text: &str, path: &str, value: &str) -> Result<(String, std::ops::Range<usize>)> {
     let mut scanner = Scanner {
         s: text.as_bytes(),
         i: 0,
@@ -35,7 +76,9 @@ fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
                 None if last => {
                     // Insert `seg: value,` right after the opening parenthesis.
                     let at = node.open + 1;
-                    return Ok(format!("{}{seg}: {value}, {}", &text[..at], &text[at..]));
+                    let inserted = format!("{seg}: {value}, ");
+                    let range = at..at + inserted.len();
+                    return Ok((format!("{}{inserted}{}", &text[..at], &text[at..]), range));
                 }
                 None => bail!("no field `{seg}` at `{}`", segments[..depth].join(".")),
             },
@@ -57,10 +100,9 @@ fn apply_one(text: &str, path: &str, value: &str) -> Result<String> {
             ),
         }
     }
-    Ok(format!(
-        "{}{value}{}",
-        &text[..node.start],
-        &text[node.end..]
+    Ok((
+        format!("{}{value}{}", &text[..node.start], &text[node.end..]),
+        node.start..node.start + value.len(),
     ))
 }
 
@@ -82,6 +124,45 @@ pub fn top_level_fields(text: &str) -> Vec<(String, String)> {
             .collect(),
         _ => Vec::new(),
     }
+}
+
+/// Where the parts of a scenario are in its text, for errors found after parsing.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Layout {
+    /// Byte offset of the root value (`Scenario(`).
+    pub root: usize,
+    /// Byte offset of each top-level field's value.
+    pub fields: Vec<(String, usize)>,
+    /// Byte offset of each item of the top-level `stages` list.
+    pub stages: Vec<usize>,
+}
+
+/// The [`Layout`] of a scenario text; `None` when it is not a RON struct.
+pub fn layout(text: &str) -> Option<Layout> {
+    let mut scanner = Scanner {
+        s: text.as_bytes(),
+        i: 0,
+    };
+    scanner.skip_attributes();
+    let root = scanner.value().ok()?;
+    let Kind::Struct(fields) = &root.kind else {
+        return None;
+    };
+    let stages = match fields.iter().find(|(k, _)| k == "stages") {
+        Some((
+            _,
+            Node {
+                kind: Kind::List(items),
+                ..
+            },
+        )) => items.iter().map(|n| n.start).collect(),
+        _ => Vec::new(),
+    };
+    Some(Layout {
+        root: root.start,
+        fields: fields.iter().map(|(k, v)| (k.clone(), v.start)).collect(),
+        stages,
+    })
 }
 
 /// A RON value's extent in the text.
@@ -389,5 +470,29 @@ Scenario(
         );
         assert!(apply(SCENARIO, &["stages.nope.budget=1".into()]).is_err());
         assert!(apply(SCENARIO, &["novalue".into()]).is_err());
+    }
+
+    #[test]
+    fn empty_paths_and_values_are_refused_and_ranges_track_each_value() {
+        for bad in ["=5", "seed=", "stages..budget=1", ".seed=1"] {
+            let e = apply(SCENARIO, &[bad.into()]).unwrap_err().to_string();
+            assert!(e.contains(&format!("`--set {bad}`")), "{e}");
+            assert!(e.contains("expected PATH=VALUE"), "{e}");
+        }
+        let sets = [
+            "env.max_steps=12345".to_string(),
+            "seed=77".to_string(),
+            "stages.train.budget=Steps(9)".to_string(),
+        ];
+        let (text, applied) = apply_tracked(SCENARIO, &sets).unwrap();
+        assert_eq!(applied.len(), 3);
+        assert_eq!(&text[applied[0].range.clone()], "12345");
+        assert_eq!(&text[applied[1].range.clone()], "seed: 77, ");
+        assert_eq!(&text[applied[2].range.clone()], "Steps(9)");
+        // A second --set of the same value replaces the first one's range.
+        let (text, applied) =
+            apply_tracked(SCENARIO, &["seed=1".into(), "seed=22".into()]).unwrap();
+        assert_eq!(applied.len(), 1);
+        assert_eq!(&text[applied[0].range.clone()], "22");
     }
 }

@@ -8,7 +8,8 @@
 use crate::error::ScenarioError;
 use rlrt_core::component::with_registry;
 use rlrt_core::{
-    AbstractionConfig, AgentConfig, Component, EnvConfig, Registry, ShaperConfig, WrapperConfig,
+    AbstractionConfig, AgentConfig, Component, EnvConfig, Registry, ShaperConfig, StageKind,
+    WrapperConfig,
 };
 use ron::extensions::Extensions;
 use serde::{Deserialize, Serialize};
@@ -72,6 +73,15 @@ pub enum Stage {
 }
 
 impl Stage {
+    /// The stage's kind.
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Stage::Train(_) => StageKind::Train,
+            Stage::Collect(_) => StageKind::Collect,
+            Stage::Fit(_) => StageKind::Fit,
+        }
+    }
+
     /// The stage's name (its directory in the run).
     pub fn name(&self) -> &str {
         match self {
@@ -218,62 +228,152 @@ pub fn read_header(path: &Path, text: &str) -> Result<Header, ScenarioError> {
 pub fn parse(path: &Path, text: &str, registry: &Registry) -> Result<Scenario, ScenarioError> {
     let scenario: Scenario = with_registry(registry, || ron_options().from_str(text))
         .map_err(|e| ScenarioError::from_ron(path, text, e))?;
-    scenario.check().map_err(|msg| ScenarioError::Invalid {
-        file: path.to_path_buf(),
-        message: msg,
-    })?;
+    scenario
+        .check()
+        .map_err(|p| ScenarioError::at(path, text, p.offset(text), p.message))?;
     Ok(scenario)
 }
 
+/// Where in a scenario a problem found after parsing is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum At {
+    /// A top-level field (the scenario's opening when it is not written out).
+    Field(&'static str),
+    /// The stage with this index.
+    Stage(usize),
+}
+
+/// A problem found after parsing, and where it is.
+#[derive(Debug)]
+struct Problem {
+    message: String,
+    at: At,
+}
+
+impl Problem {
+    fn new(at: At, message: impl Into<String>) -> Problem {
+        Problem {
+            message: message.into(),
+            at,
+        }
+    }
+
+    /// The byte offset of the problem in `text`.
+    fn offset(&self, text: &str) -> usize {
+        let Some(layout) = crate::overrides::layout(text) else {
+            return 0;
+        };
+        let field = |name: &str| {
+            layout
+                .fields
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, at)| *at)
+        };
+        match self.at {
+            At::Field(name) => field(name).unwrap_or(layout.root),
+            At::Stage(i) => layout
+                .stages
+                .get(i)
+                .copied()
+                .or_else(|| field("stages"))
+                .unwrap_or(layout.root),
+        }
+    }
+}
+
 impl Scenario {
-    /// Checks what the types cannot: unique stage names, references to earlier stages.
-    fn check(&self) -> Result<(), String> {
-        let mut seen: std::collections::HashSet<&str> = Default::default();
+    /// Checks what the types cannot: unique stage names, references to earlier stages (of the
+    /// right kind: `Fit.data` a `Collect` stage, `WallTimeOf` a `Train` stage, and every stage a
+    /// component names through [`rlrt_core::Validate::stage_refs`]), positive budgets.
+    fn check(&self) -> Result<(), Problem> {
+        let mut seen: std::collections::HashMap<&str, StageKind> = Default::default();
         if let Some(name) = &self.name {
             if name.is_empty()
                 || name.contains(['/', '\\'])
                 || name.starts_with('.')
                 || name.chars().any(char::is_control)
             {
-                return Err(format!(
+                return Err(Problem::new(At::Field("name"), format!(
                     "`name: {name:?}` must be a plain directory name (no `/`, `\\`, leading `.`): run directories are named after it"
-                ));
+                )));
             }
         }
         if self.stages.is_empty() {
-            return Err("`stages` is empty: add at least one stage, e.g. `Train(name: \"train\", agent: ..., budget: Episodes(10))`".into());
+            return Err(Problem::new(At::Field("stages"), "`stages` is empty: add at least one stage, e.g. `Train(name: \"train\", agent: ..., budget: Episodes(10))`"));
         }
         if self.repetitions == 0 {
-            return Err("`repetitions` must be at least 1".into());
+            return Err(Problem::new(
+                At::Field("repetitions"),
+                "`repetitions` must be at least 1",
+            ));
         }
-        self.check_seeds()?;
-        for stage in &self.stages {
+        self.check_seeds()
+            .map_err(|m| Problem::new(At::Field("seed"), m))?;
+        for (index, stage) in self.stages.iter().enumerate() {
+            let at = At::Stage(index);
             let name = stage.name();
+            let fail = |message: String| Err(Problem::new(at, message));
             if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-                return Err(format!(
+                return fail(format!(
                     "stage name `{name}` must be a non-empty plain directory name"
                 ));
             }
-            if seen.contains(name) {
-                return Err(format!(
+            if seen.contains_key(name) {
+                return fail(format!(
                     "two stages are named `{name}`: stage names must be unique"
                 ));
             }
-            if let Stage::Fit(fit) = stage {
-                if !seen.contains(fit.data.as_str()) {
-                    return Err(format!(
-                        "stage `{name}` fits on `{}`, which is not an earlier stage",
-                        fit.data
-                    ));
+            let refer = |what: String, target: &str, kind: StageKind| -> Result<(), Problem> {
+                match seen.get(target) {
+                    Some(k) if *k == kind => Ok(()),
+                    Some(k) => Err(Problem::new(
+                        at,
+                        format!(
+                            "stage `{name}`: {what} must name a {} stage; `{target}` is a {} stage",
+                            kind.label(),
+                            k.label()
+                        ),
+                    )),
+                    None => {
+                        let later = self.stages[index..].iter().any(|s| s.name() == target);
+                        let earlier: Vec<String> = self.stages[..index]
+                            .iter()
+                            .filter(|s| s.kind() == kind)
+                            .map(|s| format!("`{}`", s.name()))
+                            .collect();
+                        Err(Problem::new(at, format!(
+                            "stage `{name}`: {what} must name an earlier {} stage; `{target}` is {}{}",
+                            kind.label(),
+                            if later { "a later stage (stages run in order)" } else { "no stage of this scenario" },
+                            if earlier.is_empty() {
+                                format!(" (there is no earlier {} stage)", kind.label())
+                            } else {
+                                format!(" (earlier {} stages: {})", kind.label(), earlier.join(", "))
+                            }
+                        )))
+                    }
                 }
+            };
+            for (component, refs) in self.stage_refs(stage) {
+                for r in refs {
+                    refer(
+                        format!("`{component}` field `{}`", r.field),
+                        &r.stage,
+                        r.kind,
+                    )?;
+                }
+            }
+            if let Stage::Fit(fit) = stage {
+                refer("`data`".into(), &fit.data, StageKind::Collect)?;
             }
             if let Stage::Collect(c) = stage {
                 if c.steps == 0 {
-                    return Err(format!("stage `{name}`: `steps` must be at least 1"));
+                    return fail(format!("stage `{name}`: `steps` must be at least 1"));
                 }
                 if let CollectPolicy::Sticky { mean_hold } = c.policy {
                     if !(mean_hold.is_finite() && mean_hold >= 1.0) {
-                        return Err(format!(
+                        return fail(format!(
                             "stage `{name}`: Sticky(mean_hold: {mean_hold}) must be a number of steps, at least 1"
                         ));
                     }
@@ -282,35 +382,51 @@ impl Scenario {
             if let Stage::Train(t) = stage {
                 match &t.budget {
                     Budget::Episodes(0) | Budget::Steps(0) => {
-                        return Err(format!("stage `{name}`: the budget must be positive"));
+                        return fail(format!("stage `{name}`: the budget must be positive"));
                     }
                     _ if t.eval.as_ref().is_some_and(|e| e.episodes == 0) => {
-                        return Err(format!(
+                        return fail(format!(
                             "stage `{name}`: Eval(episodes: 0) evaluates nothing; use at least 1, or leave `eval` out"
                         ));
                     }
                     Budget::WallTime(s) if !(s.is_finite() && *s > 0.0) => {
-                        return Err(format!(
+                        return fail(format!(
                             "stage `{name}`: WallTime must be a positive number of seconds, got {s}"
                         ));
                     }
-                    Budget::WallTimeOf(other)
-                        if !self
-                            .stages
-                            .iter()
-                            .take_while(|s| s.name() != name)
-                            .any(|s| matches!(s, Stage::Train(o) if o.name == *other)) =>
-                    {
-                        return Err(format!(
-                            "stage `{name}`: WallTimeOf(\"{other}\") must name an earlier Train stage"
-                        ));
+                    Budget::WallTimeOf(other) => {
+                        refer(format!("WallTimeOf(\"{other}\")"), other, StageKind::Train)?;
                     }
                     _ => {}
                 }
             }
-            seen.insert(name);
+            seen.insert(name, stage.kind());
         }
         Ok(())
+    }
+
+    /// The stage references of every component of `stage`, with the component's name.
+    fn stage_refs(&self, stage: &Stage) -> Vec<(&'static str, Vec<rlrt_core::StageRef>)> {
+        let mut out = Vec::new();
+        let env = match stage {
+            Stage::Train(t) => &t.env,
+            Stage::Collect(c) => &c.env,
+            Stage::Fit(_) => &None,
+        };
+        if !matches!(stage, Stage::Fit(_)) {
+            let e = self.env_of(env);
+            out.push((e.name, e.stage_refs()));
+        }
+        match stage {
+            Stage::Train(t) => {
+                out.extend(t.view.iter().map(|w| (w.name, w.stage_refs())));
+                out.push((t.agent.name, t.agent.stage_refs()));
+                out.extend(t.shaper.iter().map(|s| (s.name, s.stage_refs())));
+            }
+            Stage::Collect(c) => out.extend(c.view.iter().map(|w| (w.name, w.stage_refs()))),
+            Stage::Fit(f) => out.push((f.model.name, f.model.stage_refs())),
+        }
+        out
     }
 
     /// The env a stage acts in: its own `env` if it has one, else the scenario's.

@@ -10,6 +10,7 @@ use rlrt_core::{
     AbstractionConfig, AgentConfig, Component, EnvConfig, Kind, Registrar, Registry, ShaperConfig,
     WrapperConfig,
 };
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// A parsed scenario and what it needed to parse.
@@ -69,24 +70,30 @@ pub fn load_plugins(
     let dirs = loader::search_path(extra_dirs);
     let mut loaded = Vec::new();
     for name in names {
-        // The first file that passes the checks wins; a stale copy earlier on the path is skipped
-        // (and reported if no other copy works).
-        let mut first_error = None;
+        // The first file that passes the checks wins; a broken or stale copy earlier on the path
+        // is skipped with a warning that names it (and is the error if no other copy works).
+        let mut errors = Vec::new();
+        let mut found = false;
         for file in loader::find(name, &dirs)? {
             match loader::load(name, &file, registry) {
                 Ok(p) => {
+                    for e in &errors {
+                        tracing::warn!(
+                            "plugin `{name}`: skipped a copy earlier on the search path, using {}: {e}",
+                            p.file.display()
+                        );
+                    }
                     loaded.push(p);
-                    first_error = None;
+                    found = true;
                     break;
                 }
-                Err(e) => {
-                    tracing::debug!("skipping {}: {e}", file.display());
-                    first_error.get_or_insert(e);
-                }
+                Err(e) => errors.push(e),
             }
         }
-        if let Some(e) = first_error {
-            return Err(e.into());
+        if !found {
+            if let Some(e) = errors.into_iter().next() {
+                return Err(e.into());
+            }
         }
     }
     warn_about_duplicates(registry);
@@ -133,21 +140,102 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
         meta.len()
     );
     let original = std::fs::read_to_string(path).map_err(read_error)?;
-    let text = overrides::apply(&original, sets)
+    let original = strip_bom(&original);
+    let (text, applied) = overrides::apply_tracked(original, sets)
         .with_context(|| format!("applying --set to {}", path.display()))?;
-    open_text(path, text)
+    open_text(path, text.clone()).map_err(|e| blame_set(e, &text, &applied))
+}
+
+/// The text without a leading UTF-8 byte-order mark (which some editors write, and RON refuses).
+fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// A parse error inside a value that a `--set` wrote is reported as that `--set`'s error (the
+/// command line is where to fix it), not as a line of the file.
+fn blame_set(e: anyhow::Error, text: &str, applied: &[overrides::Applied]) -> anyhow::Error {
+    let Some(crate::error::ScenarioError::Parse {
+        line, col, message, ..
+    }) = e.downcast_ref::<crate::error::ScenarioError>()
+    else {
+        return e;
+    };
+    let line_start: usize = text
+        .split_inclusive('\n')
+        .take(line - 1)
+        .map(str::len)
+        .sum();
+    let line_text = text[line_start..].lines().next().unwrap_or("");
+    let offset = line_start
+        + line_text
+            .char_indices()
+            .nth(col - 1)
+            .map_or(line_text.len(), |(i, _)| i);
+    match applied
+        .iter()
+        .find(|a| a.range.contains(&offset) || (a.range.end == offset && offset > a.range.start))
+    {
+        Some(a) => anyhow::anyhow!(
+            "`--set {}` (column {} of its value): {message}",
+            a.set,
+            offset - a.range.start + 1
+        ),
+        None => e,
+    }
+}
+
+/// A plugin that cannot be loaded, positioned at the scenario's `plugins` list.
+fn plugins_error(path: &Path, text: &str, e: anyhow::Error) -> anyhow::Error {
+    let offset = crate::overrides::layout(text)
+        .and_then(|l| {
+            l.fields
+                .iter()
+                .find(|(k, _)| k == "plugins")
+                .map(|(_, at)| *at)
+        })
+        .unwrap_or(0);
+    crate::error::ScenarioError::at(path, text, offset, e.to_string()).into()
 }
 
 /// Like [`open`], for scenario text that was already read (e.g. a run's `run.ron`).
 pub fn open_text(path: &Path, text: String) -> anyhow::Result<Session> {
+    open_text_cached(path, text, &mut PluginCache::default())
+}
+
+/// Registries already filled, by the plugins and plugin directories they were loaded from, so
+/// many scenarios can be checked in one process without loading the same plugins again.
+#[derive(Default)]
+pub struct PluginCache {
+    loaded: HashMap<PluginSet, (Vec<LoadedPlugin>, &'static Registry)>,
+}
+
+/// The plugins a scenario names and the extra directories it searches.
+type PluginSet = (Vec<String>, Vec<PathBuf>);
+
+/// Like [`open_text`], reusing the registries in `cache` (and adding to it).
+pub fn open_text_cached(
+    path: &Path,
+    text: String,
+    cache: &mut PluginCache,
+) -> anyhow::Result<Session> {
+    let text = match strip_bom(&text) {
+        stripped if stripped.len() < text.len() => stripped.to_string(),
+        _ => text,
+    };
     let header = scenario::read_header(path, &text)?;
-    let mut registry = builtin_registry();
-    let plugins = load_plugins(
-        &header.plugins,
-        &scenario::plugin_dirs(path, &header),
-        &mut registry,
-    )?;
-    let registry: &'static Registry = Box::leak(Box::new(registry));
+    let dirs = scenario::plugin_dirs(path, &header);
+    let key = (header.plugins.clone(), dirs.clone());
+    let (plugins, registry) = match cache.loaded.get(&key) {
+        Some(hit) => hit.clone(),
+        None => {
+            let mut registry = builtin_registry();
+            let plugins = load_plugins(&header.plugins, &dirs, &mut registry)
+                .map_err(|e| plugins_error(path, &text, e))?;
+            let registry: &'static Registry = Box::leak(Box::new(registry));
+            cache.loaded.insert(key, (plugins.clone(), registry));
+            (plugins, registry)
+        }
+    };
     let scenario = scenario::parse(path, &text, registry)?;
     Ok(Session {
         path: path.to_path_buf(),

@@ -23,7 +23,7 @@ pub mod shaper;
 pub mod view;
 
 use rlrt_core::anyhow::{bail, Context};
-use rlrt_core::{Registrar, ShaperConfig, ShaperContext, Validate};
+use rlrt_core::{Registrar, ShaperConfig, ShaperContext, StageKind, StageRef, Validate};
 use serde::{Deserialize, Serialize};
 
 pub use shaper::{shaping_reward, Lpsa};
@@ -63,6 +63,12 @@ impl Default for LpsaConfig {
 }
 
 impl Validate for LpsaConfig {
+    fn stage_refs(&self) -> Vec<StageRef> {
+        vec![
+            StageRef::new("abstraction", &self.abstraction, StageKind::Fit),
+            StageRef::new("values", &self.values, StageKind::Train),
+        ]
+    }
     fn validate(&self) -> Result<(), String> {
         if self.abstraction.is_empty() || self.values.is_empty() {
             return Err("abstraction and values must name earlier stages".into());

@@ -73,6 +73,13 @@ impl Default for MdnRnnConfig {
 }
 
 impl Validate for MdnRnnConfig {
+    fn stage_refs(&self) -> Vec<rlrt_core::StageRef> {
+        vec![rlrt_core::StageRef::new(
+            "vae",
+            &self.vae,
+            rlrt_core::StageKind::Fit,
+        )]
+    }
     fn validate(&self) -> std::result::Result<(), String> {
         for (name, v) in [
             ("actions", self.actions),
@@ -194,6 +201,13 @@ impl Default for WorldModelsConfig {
 }
 
 impl Validate for WorldModelsConfig {
+    fn stage_refs(&self) -> Vec<rlrt_core::StageRef> {
+        vec![rlrt_core::StageRef::new(
+            "rnn",
+            &self.rnn,
+            rlrt_core::StageKind::Fit,
+        )]
+    }
     fn validate(&self) -> std::result::Result<(), String> {
         if self.population < 2 {
             return Err("population must be at least 2".into());
