@@ -70,29 +70,67 @@ pub struct MetricsTable {
 
 impl MetricsTable {
     /// Creates `path` with the header `columns`, or, when it exists with the same header, opens it
-    /// for appending (its rows are counted). A different header is an error.
+    /// for appending (its rows are counted). A different header is an error. What an interrupted
+    /// write (a full disk, a kill) leaves is repaired: an empty file or a cut-off header is written
+    /// anew, and a last row without its newline is dropped, each with a warning.
     pub fn open(path: &Path, columns: &[&str]) -> Result<MetricsTable> {
         let header = columns.join(",");
         let mut rows = 0;
-        if path.exists() {
-            let reader = BufReader::new(
-                File::open(path).with_context(|| format!("reading {}", path.display()))?,
-            );
-            let mut lines = reader.lines();
-            let first = lines.next().transpose()?.unwrap_or_default();
-            anyhow::ensure!(
-                first == header,
-                "{} has columns `{first}`, expected `{header}`: move it away or use another --out",
-                path.display()
-            );
-            rows = lines.count() as u64;
-        } else {
-            if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
+        let existing = match std::fs::read(path) {
+            Ok(bytes) => Some(bytes),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(anyhow::anyhow!("reading {}: {e}", path.display())),
+        };
+        // A header cut off (or a lone newline) and nothing after it: nothing was recorded.
+        let cut_off = |bytes: &[u8]| {
+            let (first, rest) = match bytes.iter().position(|&b| b == b'\n') {
+                Some(i) => (&bytes[..i], &bytes[i + 1..]),
+                None => (bytes, &[][..]),
+            };
+            rest.is_empty() && first != header.as_bytes() && header.as_bytes().starts_with(first)
+        };
+        match existing {
+            Some(bytes) if cut_off(&bytes) => {
+                if !bytes.is_empty() {
+                    tracing::warn!(
+                        "{} holds a cut-off header (an interrupted write): writing it anew",
+                        path.display()
+                    );
+                }
+                std::fs::write(path, format!("{header}\n"))
+                    .with_context(|| format!("writing {}", path.display()))?;
             }
-            std::fs::write(path, format!("{header}\n"))
-                .with_context(|| format!("writing {}", path.display()))?;
+            Some(bytes) => {
+                let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+                let reader = BufReader::new(&bytes[..complete]);
+                let mut lines = reader.lines();
+                let first = lines.next().transpose()?.unwrap_or_default();
+                anyhow::ensure!(
+                    first == header,
+                    "{} has columns `{first}`, expected `{header}`: move it away or use another --out",
+                    path.display()
+                );
+                rows = lines.count() as u64;
+                if complete < bytes.len() {
+                    tracing::warn!(
+                        "{}: dropping a last row without its newline (an interrupted write)",
+                        path.display()
+                    );
+                    OpenOptions::new()
+                        .write(true)
+                        .open(path)
+                        .and_then(|f| f.set_len(complete as u64))
+                        .with_context(|| format!("repairing {}", path.display()))?;
+                }
+            }
+            None => {
+                if let Some(dir) = path.parent() {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                }
+                std::fs::write(path, format!("{header}\n"))
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
         }
         let file = OpenOptions::new()
             .append(true)
@@ -108,12 +146,19 @@ impl MetricsTable {
 
     /// Keeps only the first `rows` data rows (used on resume, so no row is duplicated or lost).
     pub fn truncate_to(&mut self, rows: u64) -> Result<()> {
-        let text = std::fs::read_to_string(&self.path)?;
+        let path = &self.path;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let kept: Vec<&str> = text.lines().take(rows as usize + 1).collect();
-        let tmp = self.path.with_extension("csv.tmp");
-        std::fs::write(&tmp, kept.join("\n") + "\n")?;
-        std::fs::rename(&tmp, &self.path)?;
-        self.file = OpenOptions::new().append(true).open(&self.path)?;
+        let tmp = path.with_extension("csv.tmp");
+        std::fs::write(&tmp, kept.join("\n") + "\n")
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+        self.file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .with_context(|| format!("opening {}", path.display()))?;
         self.rows = (kept.len() as u64).saturating_sub(1);
         Ok(())
     }
@@ -150,8 +195,10 @@ impl MetricsTable {
             c.write(&mut line);
         }
         line.push('\n');
-        self.file.write_all(line.as_bytes())?;
-        self.file.flush()?;
+        self.file
+            .write_all(line.as_bytes())
+            .and_then(|()| self.file.flush())
+            .with_context(|| format!("appending a row to {}", self.path.display()))?;
         self.rows += 1;
         Ok(())
     }
@@ -180,6 +227,36 @@ mod tests {
             "episode,return\n0,0\n1,1.5\n9,\n"
         );
         assert!(MetricsTable::open(&path, &["other"]).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn what_a_full_disk_leaves_is_repaired_on_open() {
+        let dir = std::env::temp_dir().join(format!("rlrt-metrics-disk-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.csv");
+        for left in ["", "epis", "\n", "episode,re\n"] {
+            std::fs::write(&path, left).unwrap();
+            let mut t = MetricsTable::open(&path, &["episode", "return"]).unwrap();
+            assert_eq!(t.rows(), 0);
+            t.append(&[1u64.into(), 2.0.into()]).unwrap();
+            assert_eq!(
+                std::fs::read_to_string(&path).unwrap(),
+                "episode,return\n1,2\n"
+            );
+        }
+        std::fs::write(&path, "episode,return\n1,2\n2,3.").unwrap();
+        let mut t = MetricsTable::open(&path, &["episode", "return"]).unwrap();
+        assert_eq!(t.rows(), 1);
+        t.append(&[2u64.into(), 3.5.into()]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "episode,return\n1,2\n2,3.5\n"
+        );
+        // A file that only shares a prefix with another header is still refused.
+        std::fs::write(&path, "episode,other\n").unwrap();
+        assert!(MetricsTable::open(&path, &["episode", "return"]).is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
