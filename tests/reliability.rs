@@ -1,0 +1,394 @@
+//! Issue 17 through the real binary: oversized DQN configs (case 5), truncated and foreign plugin
+//! libraries (case 6), a damaged `replay.bin` (case 7), and the weak errors — a byte-order mark,
+//! `--set =5`, a 0-byte `episodes.csv` after a full disk, cross-stage references in `check`.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// `scenarios/cartpole-dqn.ron`, small: 8 000 steps, a checkpoint every 5 episodes.
+const CD_SETS: [&str; 4] = [
+    "--set",
+    "stages.train.budget=Steps(8000)",
+    "--set",
+    "stages.train.checkpoint_every=5",
+];
+
+fn cartpole_dqn() -> String {
+    root()
+        .join("scenarios/cartpole-dqn.ron")
+        .display()
+        .to_string()
+}
+
+/// `rlrt ARGS` with `RLRT_PLUGIN_PATH` set to `path` (and the artifact cache in a fresh folder).
+fn rlrt_with_plugin_path(path: &str, args: &[&str], envs: &[(&str, &Path)]) -> Output {
+    let cache = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rlrt"));
+    cmd.args(args)
+        .current_dir(root())
+        .env("RLRT_CACHE", cache.path())
+        .env("RUST_LOG", "info")
+        .env("RLRT_PLUGIN_PATH", path);
+    for (k, v) in envs {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("rlrt runs")
+}
+
+#[test]
+fn case_5_a_replay_buffer_or_network_larger_than_memory_is_an_error_that_says_what_fits() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = cartpole_dqn();
+    let out = dir.path().join("replay");
+    let o = rlrt(&[
+        "run",
+        &scenario,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "stages.train.agent.replay_capacity=100000000000",
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "a replay buffer of 100000000000 transitions",
+            "is available (",
+            "fits (half the memory available",
+        ],
+    );
+    let out = dir.path().join("hidden");
+    let o = rlrt(&[
+        "run",
+        &scenario,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "stages.train.agent.hidden=[100000000]",
+    ]);
+    assert_user_error(&o, &["Dqn's networks", "is available (", "`hidden: ["]);
+    // The width it names is a real one, far below the one asked for.
+    let (_, err) = text(&o);
+    let fits = err
+        .split("`hidden: [")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .unwrap()
+        .to_string();
+    let width: usize = fits.parse().unwrap();
+    assert!((1000..100_000_000).contains(&width), "{err}");
+}
+
+/// Copies of a real plugin cut to 1 % and to 50 kB, in a folder searched before the real one.
+fn truncated_copies() -> (tempfile::TempDir, Vec<PathBuf>) {
+    let real = plugin_dir().join("librlrt_cartpole.so");
+    let bytes = std::fs::read(&real).unwrap();
+    let dirs = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for (sub, len) in [("one-percent", bytes.len() / 100), ("fifty-kb", 50_000)] {
+        let d = dirs.path().join(sub);
+        std::fs::create_dir_all(&d).unwrap();
+        let f = d.join("librlrt_cartpole.so");
+        std::fs::write(&f, &bytes[..len]).unwrap();
+        files.push(f);
+    }
+    (dirs, files)
+}
+
+#[test]
+fn case_6_a_truncated_plugin_on_the_search_path_is_reported_by_name_and_skipped() {
+    let (_dirs, files) = truncated_copies();
+    let search: Vec<String> = files
+        .iter()
+        .map(|f| f.parent().unwrap().display().to_string())
+        .chain([plugin_dir().display().to_string()])
+        .collect();
+    let search = search.join(":");
+
+    let o = rlrt_with_plugin_path(&search, &["plugins"], &[]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    for f in &files {
+        assert!(
+            out.contains(&format!(
+                "cartpole — skipped {}: {} is not a usable library",
+                f.display(),
+                f.display()
+            )),
+            "{out}"
+        );
+    }
+    assert!(out.contains("truncated?)"), "{out}");
+    assert!(
+        out.contains(&format!(
+            "cartpole — rlrt-cartpole 0.1.0 ({})",
+            plugin_dir().join("librlrt_cartpole.so").display()
+        )),
+        "the good copy after them is listed:\n{out}"
+    );
+
+    let scenario = root().join("scenarios/cartpole-random.ron");
+    let o = rlrt_with_plugin_path(&search, &["check", scenario.to_str().unwrap()], &[]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    assert!(out.starts_with("ok: "), "{out}");
+    for f in &files {
+        assert!(
+            err.contains("skipped a copy earlier on the search path")
+                && err.contains(&f.display().to_string()),
+            "the broken copy is named in a warning:\n{err}"
+        );
+    }
+
+    // Named by its path, with no other copy to fall back on, the truncated file is the error.
+    let named = std::fs::read_to_string(&scenario).unwrap().replace(
+        "\"cartpole\"",
+        &format!("{:?}", files[1].display().to_string()),
+    );
+    let (_d, named) = scenario_file(&named);
+    let o = rlrt_with_plugin_path(&search, &["check", named.to_str().unwrap()], &[]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("{} is not a usable library", files[1].display()),
+            "fix: rebuild it",
+        ],
+    );
+}
+
+#[test]
+fn case_6_a_foreign_library_named_in_a_scenario_is_refused_without_running_its_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let mark = dir.path().join("initialiser-ran");
+    let scenario = root().join("tests/fixtures/foreign.ron");
+    let o = rlrt_with_plugin_path(
+        &plugin_dir().display().to_string(),
+        &["check", scenario.to_str().unwrap()],
+        &[("RLRT_TEST_FOREIGN_MARK", &mark)],
+    );
+    assert_user_error(
+        &o,
+        &[
+            "librlrt_test_foreign.so is not an rlrt plugin",
+            "`.rlrt_plugin` manifest section",
+            "refused before any of its code ran",
+        ],
+    );
+    assert!(
+        !mark.exists(),
+        "the library's initialiser ran: {}",
+        std::fs::read_to_string(&mark).unwrap_or_default()
+    );
+}
+
+/// Every file named `name` under `dir`.
+fn find_all(dir: &Path, name: &str) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            found.extend(find_all(&p, name));
+        } else if p.file_name().is_some_and(|n| n == name) {
+            found.push(p);
+        }
+    }
+    found
+}
+
+/// A finished small CD run made unfinished again: `status.json` removed, the budget raised.
+fn unfinished_dqn_run(dir: &Path) -> PathBuf {
+    let run = dir.join("run");
+    let mut args = vec!["run".to_string(), cartpole_dqn(), "--out".into()];
+    args.push(run.display().to_string());
+    args.extend(CD_SETS.iter().map(|s| s.to_string()));
+    args.extend(
+        [
+            "--set",
+            "stages.train.agent.warmup_steps=300",
+            "--set",
+            "stages.train.agent.batch_size=32",
+            "--set",
+            "stages.train.agent.hidden=[32, 32]",
+            "--set",
+            "stages.train.budget=Episodes(12)",
+            "--set",
+            "stages.train.eval=None",
+        ]
+        .map(String::from),
+    );
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = rlrt(&args);
+    assert!(o.status.success(), "{:?}", text(&o));
+    std::fs::remove_file(run.join("train/status.json")).unwrap();
+    let ron = std::fs::read_to_string(run.join("run.ron"))
+        .unwrap()
+        .replace("Episodes(12)", "Episodes(15)");
+    std::fs::write(run.join("run.ron"), ron).unwrap();
+    run
+}
+
+#[test]
+fn case_7_random_bytes_in_replay_bin_are_refused_on_resume_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    let replays = find_all(&run.join("train"), "replay.bin");
+    assert!(!replays.is_empty(), "the checkpoint has a replay.bin");
+    // Keep the magic number and the header, make everything after it random (seeded).
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    for f in &replays {
+        let mut bytes = std::fs::read(f).unwrap();
+        for b in bytes.iter_mut().skip(8 + 8 * 14) {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            *b = state as u8;
+        }
+        std::fs::write(f, bytes).unwrap();
+    }
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &["replay.bin", "checksum does not match"]);
+    let (_, err) = text(&o);
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_truncated_state_json_is_an_error_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    for f in find_all(&run.join("train"), "state.json") {
+        let bytes = std::fs::read(&f).unwrap();
+        std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+    }
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &["state.json: EOF while parsing"]);
+}
+
+const SMALL: &str = r#"
+Scenario(
+    plugins: ["cartpole", "random"],
+    seed: 5,
+    env: CartPole(max_steps: 200),
+    stages: [
+        Train(name: "train", agent: Random(), budget: Episodes(20), checkpoint_every: 10),
+    ],
+)
+"#;
+
+#[test]
+fn a_zero_byte_episodes_csv_left_by_a_full_disk_does_not_stop_a_resume() {
+    let (dir, path) = scenario_file(SMALL);
+    let run = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    std::fs::remove_file(run.join("train/status.json")).unwrap();
+    let ron = std::fs::read_to_string(run.join("run.ron"))
+        .unwrap()
+        .replace("Episodes(20)", "Episodes(25)");
+    std::fs::write(run.join("run.ron"), ron).unwrap();
+    std::fs::write(run.join("train/episodes.csv"), "").unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let csv = std::fs::read_to_string(run.join("train/episodes.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().starts_with("episode,"), "{csv}");
+    assert_eq!(
+        lines.count(),
+        5,
+        "the five episodes after the checkpoint:\n{csv}"
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_ignored_and_a_set_without_a_path_is_blamed_on_the_set() {
+    let (_d, path) = scenario_file(&format!("\u{feff}{SMALL}"));
+    let o = rlrt(&["check", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+
+    let (_d, path) = scenario_file(SMALL);
+    let o = rlrt(&["check", path.to_str().unwrap(), "--set", "=5"]);
+    assert_user_error(
+        &o,
+        &["`--set =5`: the path before `=` is empty", "PATH=VALUE"],
+    );
+    let (_, err) = text(&o);
+    assert!(!err.contains(" | "), "no line of the file is shown:\n{err}");
+
+    // A value that does not parse is the --set's error, not a line of the file.
+    let o = rlrt(&[
+        "check",
+        path.to_str().unwrap(),
+        "--set",
+        "stages.train.budget=Episodes(\"x\")",
+    ]);
+    assert_user_error(&o, &["`--set stages.train.budget=Episodes(\"x\")` (column"]);
+}
+
+const LPSA: &str = r#"
+Scenario(
+    plugins: ["carracing", "vae", "dqn", "lpsa"],
+    env: CarRacing(actions: Paper20, variant: Paper),
+    stages: [
+        Collect(name: "frames", policy: Random, steps: 100, view: [Resize(64, 64)]),
+        Fit(name: "vae", data: "frames", model: Vae(latent: 8, batch: 8, batches: 2)),
+        Train(
+            name: "abstract",
+            view: [ActionRepeat(3), Resize(64, 64), Encode("vae"), FrameStack(4)],
+            agent: Dqn(warmup_steps: 10),
+            budget: Steps(100),
+        ),
+        Train(
+            name: "ground",
+            view: [ActionRepeat(3), Grayscale(), FrameStack(4)],
+            agent: Dqn(warmup_steps: 10),
+            shaper: Lpsa(abstraction: "vae", values: "abstract"),
+            budget: Steps(100),
+        ),
+    ],
+)
+"#;
+
+#[test]
+fn check_refuses_cross_stage_references_to_missing_later_or_wrong_kind_stages() {
+    let (_d, path) = scenario_file(LPSA);
+    let p = path.to_str().unwrap();
+    let o = rlrt(&["check", p]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let cases = [
+        (
+            "values: \"abstract\"",
+            "values: \"abstrct\"",
+            "stage `ground`: `Lpsa` field `values` must name an earlier Train stage; `abstrct` is no stage of this scenario (earlier Train stages: `abstract`)",
+            "scenario.ron:14:9:",
+        ),
+        (
+            "abstraction: \"vae\"",
+            "abstraction: \"frames\"",
+            "`Lpsa` field `abstraction` must name a Fit stage; `frames` is a Collect stage",
+            "scenario.ron:14:9:",
+        ),
+        (
+            "Encode(\"vae\")",
+            "Encode(\"later\")",
+            "stage `abstract`: `Encode` field `Encode` must name an earlier Fit stage; `later` is no stage",
+            "scenario.ron:8:9:",
+        ),
+        (
+            "data: \"frames\"",
+            "data: \"abstract\"",
+            "stage `vae`: `data` must name an earlier Collect stage; `abstract` is a later stage (stages run in order)",
+            "scenario.ron:7:9:",
+        ),
+    ];
+    for (from, to, message, position) in cases {
+        let (_d, path) = scenario_file(&LPSA.replace(from, to));
+        let o = rlrt(&["check", path.to_str().unwrap()]);
+        assert_user_error(&o, &[message, position]);
+    }
+}
