@@ -55,7 +55,8 @@ impl Writer {
         );
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut out = BufWriter::with_capacity(1 << 20, file);
-        out.write_all(&header(*dtype, shape, 0))?;
+        out.write_all(&header(*dtype, shape, 0))
+            .with_context(|| format!("writing dataset {}", path.display()))?;
         let _ = capacity_hint;
         Ok(Writer {
             path: path.to_path_buf(),
@@ -75,26 +76,31 @@ impl Writer {
             obs.shape,
             self.shape
         );
-        match &obs.data {
-            ObsData::U8(v) => self.out.write_all(v)?,
-            ObsData::F32(v) => {
-                for x in v {
-                    self.out.write_all(&x.to_le_bytes())?;
-                }
-            }
-        }
+        let written = match &obs.data {
+            ObsData::U8(v) => self.out.write_all(v),
+            ObsData::F32(v) => v
+                .iter()
+                .try_for_each(|x| self.out.write_all(&x.to_le_bytes())),
+        };
+        written.with_context(|| format!("writing dataset {}", self.path.display()))?;
         self.count += 1;
         Ok(())
     }
 
     /// Writes the final count and syncs the file.
-    pub fn finish(mut self) -> Result<u64> {
-        self.out.flush()?;
-        let mut file = self.out.into_inner().map_err(|e| e.into_error())?;
-        file.seek(SeekFrom::Start(0))?;
-        file.write_all(&header(self.dtype, &self.shape, self.count))?;
-        file.sync_all()?;
-        Ok(self.count)
+    pub fn finish(self) -> Result<u64> {
+        let path = self.path.clone();
+        let (dtype, shape, count) = (self.dtype, self.shape.clone(), self.count);
+        let finish = move || -> std::io::Result<()> {
+            let mut out = self.out;
+            out.flush()?;
+            let mut file = out.into_inner().map_err(|e| e.into_error())?;
+            file.seek(SeekFrom::Start(0))?;
+            file.write_all(&header(dtype, &shape, count))?;
+            file.sync_all()
+        };
+        finish().with_context(|| format!("writing dataset {}", path.display()))?;
+        Ok(count)
     }
 }
 
@@ -212,6 +218,24 @@ impl Reader {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_full_disk_is_an_error_that_names_the_dataset() {
+        // Every write to /dev/full fails with "No space left on device".
+        let space = Space::Box {
+            dtype: DType::U8,
+            shape: vec![2],
+            low: 0.0,
+            high: 255.0,
+        };
+        let path = Path::new("/dev/full");
+        let mut w = Writer::create(path, &space, 1).unwrap();
+        w.push(&Obs::u8(&[2], vec![1, 2])).unwrap();
+        let e = format!("{:#}", w.finish().unwrap_err());
+        assert!(e.contains("writing dataset /dev/full"), "{e}");
+        assert!(e.contains("No space left on device"), "{e}");
+    }
 
     #[test]
     fn round_trip_and_damage_is_detected() {

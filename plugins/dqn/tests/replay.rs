@@ -391,5 +391,5 @@ fn a_buffer_larger_than_memory_is_refused_with_the_capacity_that_fits() {
         e.contains("a replay buffer of 100000000000 transitions"),
         "{e}"
     );
-    assert!(e.contains("fits; lower replay_capacity"), "{e}");
+    assert!(e.contains("fits (half the memory available"), "{e}");
 }
