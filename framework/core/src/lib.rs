@@ -18,6 +18,7 @@ pub mod dataset;
 pub mod diagnose;
 pub mod env;
 pub mod guard;
+pub mod memory;
 pub mod metrics;
 pub mod obs;
 pub mod plugin;
@@ -32,7 +33,8 @@ pub use agent::{ActMode, Agent, EpisodeSummary, MetricColumn, Metrics, Transitio
 pub use bench::BenchRecord;
 pub use component::Component;
 pub use config::{
-    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
+    AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, StageKind, StageRef, Validate,
+    WrapperConfig,
 };
 pub use context::{AgentContext, Artifacts, BuildContext, FitContext, Progress, ShaperContext};
 pub use env::{Env, Info, Step};
