@@ -248,7 +248,9 @@ fn case_7_random_bytes_in_replay_bin_are_refused_on_resume_naming_the_file() {
         std::fs::write(f, bytes).unwrap();
     }
     let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
-    assert_user_error(&o, &["replay.bin", "checksum does not match"]);
+    // The checkpoint's own checksums catch it first; the replay file's check (plugins/dqn's
+    // tests) is what a load outside a run meets.
+    assert_user_error(&o, &["replay.bin", "does not match the checksum"]);
     let (_, err) = text(&o);
     assert!(!err.contains("panicked"), "{err}");
 }
@@ -262,7 +264,7 @@ fn a_truncated_state_json_is_an_error_naming_the_file() {
         std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
     }
     let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
-    assert_user_error(&o, &["state.json: EOF while parsing"]);
+    assert_user_error(&o, &["state.json", "does not match the checksum"]);
 }
 
 const SMALL: &str = r#"
@@ -277,7 +279,7 @@ Scenario(
 "#;
 
 #[test]
-fn a_zero_byte_episodes_csv_left_by_a_full_disk_does_not_stop_a_resume() {
+fn a_zero_byte_episodes_csv_left_by_a_full_disk_is_an_error_that_names_the_file_and_the_fix() {
     let (dir, path) = scenario_file(SMALL);
     let run = dir.path().join("run");
     let o = rlrt(&[
@@ -293,15 +295,14 @@ fn a_zero_byte_episodes_csv_left_by_a_full_disk_does_not_stop_a_resume() {
         .replace("Episodes(20)", "Episodes(25)");
     std::fs::write(run.join("run.ron"), ron).unwrap();
     std::fs::write(run.join("train/episodes.csv"), "").unwrap();
+    // The checkpoint recorded 20 rows: continuing would leave a table that starts at episode 21.
     let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
-    assert!(o.status.success(), "{:?}", text(&o));
-    let csv = std::fs::read_to_string(run.join("train/episodes.csv")).unwrap();
-    let mut lines = csv.lines();
-    assert!(lines.next().unwrap().starts_with("episode,"), "{csv}");
-    assert_eq!(
-        lines.count(),
-        5,
-        "the five episodes after the checkpoint:\n{csv}"
+    assert_user_error(
+        &o,
+        &[
+            "episodes.csv has 0 data rows but the checkpoint recorded 20",
+            "remove the stage folder",
+        ],
     );
 }
 
