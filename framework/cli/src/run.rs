@@ -209,7 +209,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         tracing::info!("{reps} repetitions, {jobs} at a time");
     }
 
-    let cache = cache::Cache::new(cache::default_dir(), &session.plugins);
+    let cache = cache::Cache::new(cache::default_dir(), &session.plugins)?;
     let cache = Some(if args.fresh {
         cache.store_only()
     } else {

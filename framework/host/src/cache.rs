@@ -2,16 +2,27 @@
 //! later run — of the same scenario or of another one that shares a prefix of stages — reuses
 //! them instead of recomputing.
 //!
-//! A stage's key hashes the rlrt version, the plugins' versions, the env, the repetition seed and
-//! the resolved configuration of this stage and every stage before it (later stages may use
-//! earlier ones by name). Entries live in `$RLRT_CACHE`, by default `runs/.cache` under the
-//! working directory; `rlrt run --fresh` recomputes every stage (and stores what it computed).
+//! A stage's key is the SHA-256 of the rlrt version, the content of the `rlrt` executable and of
+//! every loaded plugin file (so a rebuilt plugin with an unchanged version gets new keys), the
+//! env, the repetition seed and the resolved configuration of this stage and every stage before
+//! it (later stages may use earlier ones by name). Entries live in `$RLRT_CACHE`, by default
+//! `runs/.cache` under the working directory; `rlrt run --fresh` recomputes every stage (and
+//! stores what it computed).
+//!
+//! Runs that share a stage — repetitions or sweep points of one run, two local runs, array tasks
+//! on a cluster's shared filesystem — build it once: the builder holds a [`Claim`] (a file lock
+//! in `.claims/`), the others wait on it and then restore the stored entry. An entry appears by
+//! one rename, so nobody reads a half-written one. `cache.log` in the cache records, one line
+//! each, who built, stored, reused or waited for which key.
 
 use crate::loader::LoadedPlugin;
+use crate::lock::{Holder, Lock};
 use crate::scenario::{self, Scenario};
 use anyhow::{Context, Result};
-use std::hash::Hasher;
+use sha2::{Digest, Sha256};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Where cache entries live: `$RLRT_CACHE`, else `runs/.cache`.
 pub fn default_dir() -> PathBuf {
@@ -19,6 +30,10 @@ pub fn default_dir() -> PathBuf {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("runs/.cache"))
 }
+
+/// The cache's log file, in its root: one line per event (`built`, `stored`, `reused`,
+/// `waiting`), each with the time, host, process id and key.
+pub const LOG_FILE: &str = "cache.log";
 
 /// An artifact cache rooted at a directory.
 #[derive(Debug, Clone)]
@@ -28,18 +43,39 @@ pub struct Cache {
     reuse: bool,
 }
 
+/// The SHA-256 of a file's content, in hex.
+fn file_digest(path: &Path) -> Result<String> {
+    let mut file = std::fs::File::open(path)
+        .with_context(|| format!("reading {} for the cache key", path.display()))?;
+    let mut hasher = Sha256::new();
+    std::io::copy(&mut file, &mut hasher)
+        .with_context(|| format!("reading {} for the cache key", path.display()))?;
+    Ok(format!("{:x}", hasher.finalize()))
+}
+
+/// The holder's words for a log line or a message: `pid 12 on host since …`, or `an unknown
+/// process` while the holder has not recorded itself.
+fn describe(holder: Option<&Holder>) -> String {
+    holder.map_or("a process that has not recorded itself yet".into(), |h| {
+        h.to_string()
+    })
+}
+
 impl Cache {
-    /// A cache in `root`, keyed also by the versions of the loaded plugins.
-    pub fn new(root: PathBuf, plugins: &[LoadedPlugin]) -> Cache {
+    /// A cache in `root`, keyed also by the content of the running executable and of the loaded
+    /// plugin files. Errors when one of them cannot be read.
+    pub fn new(root: PathBuf, plugins: &[LoadedPlugin]) -> Result<Cache> {
         let mut salt = format!("rlrt {}; ", rlrt_core::plugin::FRAMEWORK_VERSION);
+        let exe = std::env::current_exe().context("finding the rlrt executable")?;
+        salt += &format!("executable {}; ", file_digest(&exe)?);
         for p in plugins {
-            salt += &format!("{} {}; ", p.package, p.version);
+            salt += &format!("{} {} {}; ", p.package, p.version, file_digest(&p.file)?);
         }
-        Cache {
+        Ok(Cache {
             root,
             salt,
             reuse: true,
-        }
+        })
     }
 
     /// A cache that stores what runs compute but never restores (`rlrt run --fresh`).
@@ -48,7 +84,7 @@ impl Cache {
         self
     }
 
-    /// The key of stage `index` of `scenario` run with `seed`.
+    /// The key of stage `index` of `scenario` run with `seed`: 64 hex digits.
     pub fn key(&self, scenario: &Scenario, seed: u64, index: usize) -> Result<String> {
         let mut text = format!(
             "{}seed {seed}\nenv {}\n",
@@ -58,17 +94,30 @@ impl Cache {
         for stage in &scenario.stages[..=index] {
             text += &scenario::to_ron(stage)?;
         }
-        // Two independently salted 64-bit SipHashes (fixed keys, so stable across runs).
-        let mut a = std::collections::hash_map::DefaultHasher::new();
-        a.write(text.as_bytes());
-        let mut b = std::collections::hash_map::DefaultHasher::new();
-        b.write(b"rlrt-cache-second-half");
-        b.write(text.as_bytes());
-        Ok(format!("{:016x}{:016x}", a.finish(), b.finish()))
+        Ok(format!("{:x}", Sha256::digest(text.as_bytes())))
     }
 
     fn entry(&self, key: &str) -> PathBuf {
         self.root.join(key)
+    }
+
+    /// Appends one event to `cache.log` (best effort: a cache that cannot log still works).
+    fn log(&self, event: &str, key: &str, detail: &str) {
+        let me = format!(
+            "{} host={} pid={}",
+            humantime::format_rfc3339_seconds(std::time::SystemTime::now()),
+            gethostname::gethostname().to_string_lossy(),
+            std::process::id()
+        );
+        let line = format!("{me} {event} {key} {detail}\n");
+        let _ = std::fs::create_dir_all(&self.root);
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.root.join(LOG_FILE))
+        {
+            let _ = f.write_all(line.as_bytes());
+        }
     }
 
     /// Copies the cached stage `key` into `stage_dir` if there is one; true when it did.
@@ -83,24 +132,60 @@ impl Cache {
         }
         link_tree(&entry, stage_dir)
             .with_context(|| format!("restoring {} from the cache", stage_dir.display()))?;
+        self.log("reused", key, &format!("into {}", stage_dir.display()));
         Ok(true)
+    }
+
+    /// Claims the right to build stage `key`: waits while another process (or thread) holds the
+    /// claim, logging whom it waits for. Once it returns, the caller restores again (the other
+    /// builder may have stored the stage meanwhile) and, if that finds nothing, computes and
+    /// stores the stage, then drops the claim. A holder that dies releases its claim.
+    pub fn claim(&self, key: &str, stage: &str) -> Result<Claim> {
+        let path = self.root.join(".claims").join(format!("{key}.lock"));
+        let lock = Lock::acquire(&path, |holder| {
+            let who = describe(holder);
+            tracing::info!(
+                "stage `{stage}`: waiting for {who}, who is building it (cache key {key})"
+            );
+            self.log("waiting", key, &format!("stage={stage} for {who}"));
+        })
+        .with_context(|| {
+            format!(
+                "claiming stage `{stage}` in the cache {}",
+                self.root.display()
+            )
+        })?;
+        Ok(Claim {
+            _lock: lock,
+            cache: self.clone(),
+            key: key.to_string(),
+            stage: stage.to_string(),
+            built: false,
+        })
     }
 
     /// Stores the completed stage in `stage_dir` under `key` (atomically: a half-written entry is
     /// never visible).
     pub fn store(&self, key: &str, stage_dir: &Path) -> Result<()> {
+        static TMP: AtomicU64 = AtomicU64::new(0);
         let entry = self.entry(key);
         if entry.exists() {
             return Ok(());
         }
         std::fs::create_dir_all(&self.root)
             .with_context(|| format!("creating the cache {}", self.root.display()))?;
-        let tmp = self.root.join(format!(".{key}.{}.tmp", std::process::id()));
+        let tmp = self.root.join(format!(
+            ".{key}.{}-{}.tmp",
+            std::process::id(),
+            TMP.fetch_add(1, Ordering::SeqCst)
+        ));
         let _ = std::fs::remove_dir_all(&tmp);
         link_tree(stage_dir, &tmp)?;
         if std::fs::rename(&tmp, &entry).is_err() {
             // Another run stored the same entry first.
             let _ = std::fs::remove_dir_all(&tmp);
+        } else {
+            self.log("stored", key, &format!("from {}", stage_dir.display()));
         }
         Ok(())
     }
@@ -108,6 +193,26 @@ impl Cache {
     /// The cache's directory.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+}
+
+/// The right to build one cached stage, held until dropped (see [`Cache::claim`]).
+#[derive(Debug)]
+pub struct Claim {
+    _lock: Lock,
+    cache: Cache,
+    key: String,
+    stage: String,
+    built: bool,
+}
+
+impl Claim {
+    /// Records in `cache.log` that this claim's holder computes the stage (call it after a
+    /// second `restore` found nothing, before computing).
+    pub fn building(&mut self) {
+        self.built = true;
+        self.cache
+            .log("built", &self.key, &format!("stage={}", self.stage));
     }
 }
 
@@ -125,4 +230,80 @@ fn link_tree(from: &Path, to: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cache(root: &Path) -> Cache {
+        Cache::new(root.to_path_buf(), &[]).unwrap()
+    }
+
+    fn stage_dir(root: &Path, name: &str, content: &str) -> PathBuf {
+        let d = root.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("status.json"), "{}").unwrap();
+        std::fs::write(d.join("out.txt"), content).unwrap();
+        d
+    }
+
+    #[test]
+    fn keys_are_sha256_and_change_with_a_plugin_files_content() {
+        let dir = tempfile::tempdir().unwrap();
+        let plugin = dir.path().join("libp.so");
+        std::fs::write(&plugin, b"one build").unwrap();
+        let loaded = |_: ()| LoadedPlugin {
+            name: "p".into(),
+            package: "rlrt-p".into(),
+            version: "0.1.0".into(),
+            file: plugin.clone(),
+        };
+        let a = Cache::new(dir.path().join("c"), &[loaded(())]).unwrap();
+        std::fs::write(&plugin, b"another build, same version").unwrap();
+        let b = Cache::new(dir.path().join("c"), &[loaded(())]).unwrap();
+        assert_ne!(a.salt, b.salt);
+        assert!(b.salt.contains(&file_digest(&plugin).unwrap()));
+        assert_eq!(file_digest(&plugin).unwrap().len(), 64);
+    }
+
+    #[test]
+    fn a_claim_makes_the_second_builder_wait_and_then_restore() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = cache(&dir.path().join("cache"));
+        let key = "k".repeat(64);
+        let built = std::sync::atomic::AtomicUsize::new(0);
+        std::thread::scope(|s| {
+            for t in 0..2 {
+                let (c, key, built, root) = (&c, &key, &built, dir.path());
+                s.spawn(move || {
+                    let target = root.join(format!("run-{t}"));
+                    if c.restore(key, &target).unwrap() {
+                        return;
+                    }
+                    let mut claim = c.claim(key, "vae").unwrap();
+                    if c.restore(key, &target).unwrap() {
+                        return;
+                    }
+                    claim.building();
+                    built.fetch_add(1, Ordering::SeqCst);
+                    std::thread::sleep(std::time::Duration::from_millis(300));
+                    let d = stage_dir(root, &format!("work-{t}"), "result");
+                    c.store(key, &d).unwrap();
+                    drop(claim);
+                });
+            }
+        });
+        assert_eq!(built.load(Ordering::SeqCst), 1);
+        let log = std::fs::read_to_string(c.root().join(LOG_FILE)).unwrap();
+        assert_eq!(log.matches(" built ").count(), 1, "{log}");
+        assert_eq!(log.matches(" stored ").count(), 1, "{log}");
+        assert_eq!(log.matches(" reused ").count(), 1, "{log}");
+        let restored: Vec<String> = (0..2)
+            .map(|t| dir.path().join(format!("run-{t}/out.txt")))
+            .filter(|p| p.exists())
+            .map(|p| std::fs::read_to_string(p).unwrap())
+            .collect();
+        assert_eq!(restored, vec!["result".to_string()]);
+    }
 }

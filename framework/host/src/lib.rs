@@ -9,6 +9,7 @@ pub mod cache;
 pub mod error;
 pub mod estimate;
 pub mod loader;
+pub mod lock;
 pub mod overrides;
 pub mod rundir;
 pub mod runner;

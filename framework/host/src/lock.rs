@@ -1,0 +1,205 @@
+//! Exclusive file locks (`flock`) that record their holder — the process id, host and time —
+//! so that whoever finds one taken can say who holds it. Used for the artifact cache's claims
+//! (one process builds a shared stage, the others wait) and for the writer locks of run and
+//! repetition directories (a second writer is refused).
+//!
+//! The lock belongs to the open file: it is released when the [`Lock`] is dropped or the
+//! process ends, however it ends, so a crashed holder never leaves a stale lock behind. The file
+//! itself stays (removing it would race with a process about to lock it).
+
+use anyhow::{Context, Result};
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
+
+/// An exclusive lock on a file, held until dropped.
+#[derive(Debug)]
+pub struct Lock {
+    file: File,
+    path: PathBuf,
+}
+
+/// Who holds a lock, as its holder recorded it in the lock file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Holder {
+    /// The holder's process id.
+    pub pid: u32,
+    /// The holder's host name.
+    pub host: String,
+    /// When it took the lock (RFC 3339, UTC).
+    pub since: String,
+}
+
+impl std::fmt::Display for Holder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "pid {} on {} since {}", self.pid, self.host, self.since)
+    }
+}
+
+impl Holder {
+    /// This process.
+    fn me() -> Holder {
+        Holder {
+            pid: std::process::id(),
+            host: gethostname::gethostname().to_string_lossy().into_owned(),
+            since: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+        }
+    }
+
+    /// Parses a lock file's text (`pid=… host=… since=…`); `None` when it is not one.
+    fn parse(text: &str) -> Option<Holder> {
+        let field = |name: &str| {
+            text.split_whitespace()
+                .find_map(|w| w.strip_prefix(name)?.strip_prefix('='))
+        };
+        Some(Holder {
+            pid: field("pid")?.parse().ok()?,
+            host: field("host")?.to_string(),
+            since: field("since")?.to_string(),
+        })
+    }
+}
+
+fn open(path: &Path) -> Result<File> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .with_context(|| format!("opening the lock file {}", path.display()))
+}
+
+/// The holder recorded in an open lock file; `None` when it records none (yet).
+fn recorded(file: &mut File) -> Option<Holder> {
+    let mut text = String::new();
+    file.rewind().ok()?;
+    file.read_to_string(&mut text).ok()?;
+    Holder::parse(&text)
+}
+
+impl Lock {
+    /// Takes the lock at `path` if it is free; `Ok(Err(holder))` when another process (or
+    /// another open of the file in this one) holds it — `holder` is `None` when it has not
+    /// recorded itself yet.
+    pub fn try_acquire(path: &Path) -> Result<std::result::Result<Lock, Option<Holder>>> {
+        let mut file = open(path)?;
+        match file.try_lock() {
+            Ok(()) => Ok(Ok(Lock::record(file, path)?)),
+            Err(TryLockError::WouldBlock) => Ok(Err(recorded(&mut file))),
+            Err(TryLockError::Error(e)) => {
+                Err(e).with_context(|| format!("locking {}", path.display()))
+            }
+        }
+    }
+
+    /// Takes the lock at `path`, waiting for it while another process holds it; `on_wait` is
+    /// called once, with the holder, when it has to wait.
+    pub fn acquire(path: &Path, on_wait: impl FnOnce(Option<&Holder>)) -> Result<Lock> {
+        let mut file = open(path)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                on_wait(recorded(&mut file).as_ref());
+                file.lock()
+                    .with_context(|| format!("waiting for the lock {}", path.display()))?;
+            }
+            Err(TryLockError::Error(e)) => {
+                return Err(e).with_context(|| format!("locking {}", path.display()))
+            }
+        }
+        Lock::record(file, path)
+    }
+
+    /// Who holds the lock at `path` now; `None` when it is free (or the file does not exist).
+    /// Probing takes the lock for an instant when it is free.
+    pub fn holder(path: &Path) -> Result<Option<Holder>> {
+        if !path.exists() {
+            return Ok(None);
+        }
+        match Lock::try_acquire(path)? {
+            Ok(_free) => Ok(None),
+            Err(holder) => Ok(Some(holder.unwrap_or(Holder {
+                pid: 0,
+                host: "?".into(),
+                since: "?".into(),
+            }))),
+        }
+    }
+
+    fn record(mut file: File, path: &Path) -> Result<Lock> {
+        let me = Holder::me();
+        file.set_len(0)?;
+        file.rewind()?;
+        writeln!(file, "pid={} host={} since={}", me.pid, me.host, me.since)
+            .with_context(|| format!("writing {}", path.display()))?;
+        file.flush()?;
+        Ok(Lock {
+            file,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = self.file.set_len(0);
+        let _ = self.file.unlock();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_taker_sees_the_holder_and_gets_it_once_released() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub").join("x.lock");
+        assert_eq!(Lock::holder(&path).unwrap(), None);
+        let first = Lock::try_acquire(&path).unwrap().expect("free");
+        let holder = Lock::try_acquire(&path)
+            .unwrap()
+            .expect_err("held")
+            .expect("recorded");
+        assert_eq!(holder.pid, std::process::id());
+        assert_eq!(
+            Lock::holder(&path).unwrap().unwrap().pid,
+            std::process::id()
+        );
+        drop(first);
+        assert_eq!(Lock::holder(&path).unwrap(), None);
+        assert!(Lock::try_acquire(&path).unwrap().is_ok());
+    }
+
+    #[test]
+    fn acquire_waits_for_the_holder_and_says_whom_it_waits_for() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.lock");
+        let first = Lock::try_acquire(&path).unwrap().unwrap();
+        let released = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let r = released.clone();
+        let waiter = std::thread::spawn({
+            let path = path.clone();
+            move || {
+                let mut waited_for = None;
+                let _lock = Lock::acquire(&path, |h| waited_for = h.map(|h| h.pid)).unwrap();
+                // It got the lock only after the holder let go.
+                assert!(r.load(std::sync::atomic::Ordering::SeqCst));
+                waited_for
+            }
+        });
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        released.store(true, std::sync::atomic::Ordering::SeqCst);
+        drop(first);
+        assert_eq!(waiter.join().unwrap(), Some(std::process::id()));
+    }
+}
