@@ -3,13 +3,18 @@
 mod bench;
 mod image_out;
 mod new_plugin;
+mod plan;
 mod play;
 mod plugins;
 mod progress;
 mod render;
 mod report;
 mod run;
+mod slurm;
+mod status;
 mod strip;
+mod sweep;
+mod task;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -30,6 +35,9 @@ struct Cli {
 enum Command {
     /// Run a scenario (or resume an unfinished run) and write its run directory.
     Run(run::RunArgs),
+    /// Each task of a run directory (repetition or sweep point): its state, stage and progress,
+    /// with the Slurm job and its log's last lines when it failed.
+    Status(status::StatusArgs),
     /// Validate a scenario: load its plugins and parse it, without running anything.
     Check(run::CheckArgs),
     /// List every plugin on the search path with its components, version and file.
@@ -72,6 +80,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Check(a) => run::check(a),
+        Command::Status(a) => status::status(a),
         Command::Plugins(a) => plugins::list(a),
         Command::Play(a) => play::play(a),
         Command::Bench(a) => bench::bench(a),

@@ -112,8 +112,12 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| args.run_dirs[0].join("report"));
+    // A sweep's run directory stands for its points, each curve labelled by its point.
+    let (inputs, point_labels) = crate::plan::report_inputs(args.run_dirs)?;
+    let mut labels = args.labels;
+    labels.extend(point_labels);
     let summary = rlrt_report::generate(&rlrt_report::Options {
-        inputs: args.run_dirs,
+        inputs,
         out: out.clone(),
         smooth: args.smooth as usize,
         bootstrap: args.bootstrap as usize,
@@ -128,7 +132,7 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
             Band::Sd => rlrt_report::curves::BandKind::Sd,
         },
         labelling: rlrt_report::agents::Labelling {
-            names: args.labels,
+            names: labels,
             pool_different: args.pool_different,
             only: args.agents,
         },

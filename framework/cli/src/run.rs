@@ -1,9 +1,18 @@
 //! `rlrt run` and `rlrt check`.
+//!
+//! `rlrt run` creates the run directory (with `--sweep`, one folder per sweep point) and then
+//! either runs its tasks here, several at a time, or with `--slurm` submits them as a Slurm job
+//! array; `--resume RUN_DIR --task K` is what an array task runs.
 
+use crate::plan::{Plan, Task, SWEEP_FILE};
 use crate::progress::Bars;
+use crate::slurm::{self, SlurmArgs};
+use crate::sweep;
 use anyhow::{Context, Result};
 use clap::Args;
-use rlrt_host::runner::{self, RunOptions, StageStatus};
+use rlrt_host::lock::Lock;
+use rlrt_host::runner::{RunOptions, StageStatus};
+use rlrt_host::session::Session;
 use rlrt_host::{cache, estimate, rundir, session};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -12,7 +21,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 /// Arguments of `rlrt run`.
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  rlrt run scenarios/cartpole-random.ron\n  rlrt run scenarios/cartpole-dqn.ron --seed 3 --set stages.train.budget=Steps(20000)\n  rlrt run --resume runs/cartpole-dqn-20261212-101500\n\nCtrl-C finishes the current episode, writes a checkpoint and exits; a second Ctrl-C exits at once."
+    after_help = "Examples:\n  rlrt run scenarios/cartpole-random.ron\n  rlrt run scenarios/cartpole-dqn.ron --seed 3 --set stages.train.budget=Steps(20000)\n  rlrt run --resume runs/cartpole-dqn-20261212-101500\n  rlrt run scenarios/figure4.ron --reps 25 --slurm --time 12:00:00 --mem 8G\n  rlrt run scenarios/lpsa.ron --sweep stages.ground.shaper.omega=0.0025,0.025 --reps 5 --slurm\n  rlrt run --resume runs/figure4-20261212-101500 --slurm\n\nCtrl-C (or SIGTERM) finishes the current episode, writes a checkpoint and exits; a second one exits at once."
 )]
 pub struct RunArgs {
     /// The scenario file (RON).
@@ -39,8 +48,19 @@ pub struct RunArgs {
     #[arg(long)]
     fresh: bool,
     /// Continue the unfinished run in this directory from its last checkpoints.
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "seed", "sets", "reps", "out"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "seed", "sets", "reps", "out", "sweeps"])]
     resume: Option<PathBuf>,
+    /// Sweep a scenario value: `PATH=V1,V2,...` (paths as in --set). Repeatable: the grid of
+    /// every given value, each point run with every repetition into RUN_DIR/<label>/, labelled
+    /// `NAME=V` by the path's last segment (e.g. `omega=0.025`).
+    #[arg(long = "sweep", value_name = "PATH=V1,V2,...")]
+    sweeps: Vec<String>,
+    /// Run only task K of the run directory given with --resume (repetition k of sweep point p
+    /// is task p × repetitions + k): what each Slurm array task runs.
+    #[arg(long, value_name = "K", requires = "resume", conflicts_with_all = ["slurm", "jobs"])]
+    task: Option<usize>,
+    #[command(flatten)]
+    slurm: SlurmArgs,
 }
 
 /// Arguments of `rlrt check`.
@@ -123,154 +143,313 @@ fn install_ctrl_c(stop: &'static AtomicBool) {
     });
 }
 
+/// A run directory's scenario and tasks, opened (plugins loaded) or about to be created.
+pub struct OpenRun {
+    /// The layout.
+    pub plan: Plan,
+    /// Each sweep point's session (one without a sweep).
+    pub points: Vec<Session>,
+    /// The scenario's name (for labels, job names and measured sizes).
+    pub name: String,
+    /// The scenario file the run came from.
+    pub scenario_file: PathBuf,
+}
+
+/// The lock a local `rlrt run` holds on its run directory while it runs it.
+const RUN_LOCK: &str = ".run.lock";
+
+/// Opens `dir/run.ron` (relative plugin paths resolve against the original scenario file).
+fn open_run_ron(dir: &Path) -> Result<(Session, PathBuf)> {
+    let run_ron = dir.join("run.ron");
+    let text = std::fs::read_to_string(&run_ron).with_context(|| {
+        format!(
+            "{} is not a run directory (no readable run.ron)",
+            dir.display()
+        )
+    })?;
+    let meta: serde_json::Value = std::fs::read(dir.join("meta.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
+    let origin = meta["scenario_file"]
+        .as_str()
+        .map(PathBuf::from)
+        .filter(|p| p.exists())
+        .unwrap_or(run_ron.clone());
+    let s = session::open_text(&origin, text)
+        .with_context(|| format!("reading {}", run_ron.display()))?;
+    Ok((s, origin))
+}
+
+/// Opens an existing run directory: its scenario, sweep points and tasks.
+pub fn open_run(dir: &Path) -> Result<OpenRun> {
+    let (base, origin) = open_run_ron(dir)?;
+    let name = base.scenario.display_name(&origin);
+    let plan = Plan::read(dir, base.scenario.repetitions, base.scenario.seed)?;
+    let points = match &plan.sweep {
+        None => vec![base],
+        Some(_) => (0..plan.points())
+            .map(|p| open_run_ron(&plan.point_dir(p)).map(|(s, _)| s))
+            .collect::<Result<_>>()?,
+    };
+    Ok(OpenRun {
+        plan,
+        points,
+        name,
+        scenario_file: origin,
+    })
+}
+
+/// A new run from the command line, not yet written: its directory, base session and points.
+fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
+    let path = args.scenario.as_ref().expect("clap requires a scenario");
+    let configure = |sets: &[String]| -> Result<Session> {
+        let mut s = session::open(path, sets)?;
+        if let Some(seed) = args.seed {
+            s.scenario.seed = seed;
+        }
+        if let Some(reps) = args.reps {
+            anyhow::ensure!(reps >= 1, "--reps must be at least 1");
+            s.scenario.repetitions = reps;
+        }
+        s.scenario.check_seeds().map_err(anyhow::Error::msg)?;
+        Ok(s)
+    };
+    let base = configure(&args.sets)?;
+    let name = base.scenario.display_name(path);
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| rundir::default_dir(Path::new("runs"), &name));
+    let dir = std::path::absolute(&dir).with_context(|| format!("resolving {}", dir.display()))?;
+    let sweep = if args.sweeps.is_empty() {
+        None
+    } else {
+        let axes = args
+            .sweeps
+            .iter()
+            .map(|a| sweep::parse_axis(a))
+            .collect::<Result<Vec<_>>>()?;
+        let points = sweep::grid(&axes)?;
+        Some(crate::plan::SweepFile { axes, points })
+    };
+    let points = match &sweep {
+        None => vec![configure(&args.sets)?],
+        Some(s) => s
+            .points
+            .iter()
+            .map(|p| {
+                let sets: Vec<String> = args.sets.iter().chain(&p.sets).cloned().collect();
+                let point = configure(&sets)
+                    .with_context(|| format!("sweep point `{}`", p.label))?;
+                anyhow::ensure!(
+                    point.scenario.repetitions == base.scenario.repetitions
+                        && point.scenario.seed == base.scenario.seed,
+                    "sweep point `{}` changes the seed or the repetitions; sweep other values (every point runs the same seeds), and give --seed/--reps instead",
+                    p.label
+                );
+                Ok(point)
+            })
+            .collect::<Result<_>>()?,
+    };
+    let plan = Plan {
+        dir,
+        sweep,
+        reps: base.scenario.repetitions,
+        seed: base.scenario.seed,
+    };
+    let scenario_file = std::fs::canonicalize(path)?;
+    Ok((
+        OpenRun {
+            plan,
+            points,
+            name,
+            scenario_file,
+        },
+        base,
+    ))
+}
+
+/// Writes a prepared run's directory: `run.ron`, `meta.json`, and with a sweep `sweep.json`
+/// and each point's `run.ron` and `meta.json`. Refuses a directory that holds anything.
+fn create(run: &OpenRun, base: &Session) -> Result<()> {
+    let dir = &run.plan.dir;
+    anyhow::ensure!(
+        !dir.join("run.ron").exists(),
+        "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
+        dir.display(),
+        dir.display()
+    );
+    let occupied = std::fs::read_dir(dir)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false);
+    anyhow::ensure!(
+        !occupied,
+        "{} already exists and is not empty; a run writes into a folder of its own: choose another --out",
+        dir.display()
+    );
+    let write = |dir: &Path, s: &Session| -> Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
+        let meta = rundir::meta_json(s.scenario.seed, &run.scenario_file, &s.plugins);
+        rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)
+    };
+    write(dir, base)?;
+    if let Some(sweep) = &run.plan.sweep {
+        rundir::write_atomic(&dir.join(SWEEP_FILE), &serde_json::to_vec_pretty(sweep)?)?;
+        for (p, s) in run.points.iter().enumerate() {
+            write(&run.plan.point_dir(p), s)?;
+        }
+    }
+    Ok(())
+}
+
 /// `rlrt run`.
 pub fn run(args: RunArgs) -> Result<ExitCode> {
     let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
     install_ctrl_c(stop);
 
-    let (session, dir) = match &args.resume {
-        Some(dir) => {
-            let run_ron = dir.join("run.ron");
-            let text = std::fs::read_to_string(&run_ron).with_context(|| {
-                format!(
-                    "{} is not a run directory (no readable run.ron)",
-                    dir.display()
-                )
-            })?;
-            let meta: serde_json::Value = std::fs::read(dir.join("meta.json"))
-                .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok())
-                .unwrap_or_default();
-            // Relative plugin paths resolve against the original scenario file.
-            let origin = meta["scenario_file"]
-                .as_str()
-                .map(PathBuf::from)
-                .unwrap_or(run_ron.clone());
-            let origin = if origin.exists() {
-                origin
-            } else {
-                run_ron.clone()
-            };
-            let s = session::open_text(&origin, text)
-                .with_context(|| format!("reading {}", run_ron.display()))?;
-            (s, dir.clone())
-        }
+    if let (Some(dir), Some(k)) = (&args.resume, args.task) {
+        return run_array_task(dir, k, args.fresh, stop);
+    }
+    let run = match &args.resume {
+        Some(dir) => open_run(dir)?,
         None => {
-            let path = args.scenario.as_ref().expect("clap requires a scenario");
-            let mut s = session::open(path, &args.sets)?;
-            if let Some(seed) = args.seed {
-                s.scenario.seed = seed;
+            let (run, base) = prepare(&args)?;
+            if !args.slurm.dry_run {
+                create(&run, &base)?;
             }
-            if let Some(reps) = args.reps {
-                anyhow::ensure!(reps >= 1, "--reps must be at least 1");
-                s.scenario.repetitions = reps;
-            }
-            s.scenario.check_seeds().map_err(anyhow::Error::msg)?;
-            let dir = args.out.clone().unwrap_or_else(|| {
-                rundir::default_dir(Path::new("runs"), &s.scenario.display_name(path))
-            });
-            anyhow::ensure!(
-                !dir.join("run.ron").exists(),
-                "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
-                dir.display(),
-                dir.display()
-            );
-            let occupied = std::fs::read_dir(&dir)
-                .map(|mut d| d.next().is_some())
-                .unwrap_or(false);
-            anyhow::ensure!(
-                !occupied,
-                "{} already exists and is not empty; a run writes into a folder of its own: choose another --out",
-                dir.display()
-            );
-            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
-            let meta =
-                rundir::meta_json(s.scenario.seed, &std::fs::canonicalize(path)?, &s.plugins);
-            rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)?;
-            (s, dir)
+            run
         }
     };
-    let scenario = &session.scenario;
-    let reps = scenario.repetitions;
-    let jobs = args.jobs.unwrap_or(cores()).clamp(1, reps as usize);
+    if args.slurm.slurm {
+        return submit(&run, &args.slurm, args.resume.is_some());
+    }
+    run_here(&run, args.jobs, args.fresh, stop)
+}
+
+/// The artifact cache of a run (`--fresh`: one that only stores).
+fn open_cache(run: &OpenRun, fresh: bool) -> Result<cache::Cache> {
+    let cache = cache::Cache::new(cache::default_dir(), &run.points[0].plugins)?;
+    Ok(if fresh { cache.store_only() } else { cache })
+}
+
+/// Prints each stage's outcome, prefixed with the task when the run has several.
+fn print_statuses(run: &OpenRun, task: &Task, statuses: &[StageStatus]) {
+    for s in statuses {
+        println!(
+            "{}stage `{}`: {} ({} episodes, {} env steps, {:.1} s)",
+            task_prefix(run, task),
+            s.stage,
+            s.stopped,
+            s.episodes,
+            s.env_steps,
+            s.wall_time_s
+        );
+    }
+}
+
+/// `rep 3 (seed 3): `, `omega=0.025/rep-3 (seed 3): `, or nothing for a single task.
+fn task_prefix(run: &OpenRun, task: &Task) -> String {
+    match (&run.plan.sweep, run.plan.reps) {
+        (None, 1) => String::new(),
+        (None, _) => format!("rep {} (seed {}): ", task.rep, task.seed),
+        (Some(_), _) => format!("{} (seed {}): ", task.label, task.seed),
+    }
+}
+
+/// Runs the run directory's unfinished tasks in this process, `jobs` at a time.
+fn run_here(
+    run: &OpenRun,
+    jobs: Option<usize>,
+    fresh: bool,
+    stop: &'static AtomicBool,
+) -> Result<ExitCode> {
+    let dir = &run.plan.dir;
+    let _run_lock = match Lock::try_acquire(&dir.join(RUN_LOCK))? {
+        Ok(lock) => lock,
+        Err(holder) => anyhow::bail!(
+            "{} is being run by {}: a second `rlrt run --resume` of a live run is refused. Wait for it to finish, or stop it (Ctrl-C, or kill that pid) and resume then",
+            dir.display(),
+            holder.map_or("another process".into(), |h| h.to_string())
+        ),
+    };
+    let mut tasks = run.plan.tasks();
+    if !slurm::submissions(dir)?.is_empty() {
+        if let Ok(queue) = slurm::queue() {
+            let views = crate::status::views(run, Some(&queue))?;
+            let live: Vec<usize> = views
+                .iter()
+                .filter(|v| matches!(v.state, crate::status::State::Queued))
+                .map(|v| v.task.id)
+                .collect();
+            if !live.is_empty() {
+                eprintln!(
+                    "warning: task(s) {} wait in Slurm's queue; they are left to Slurm",
+                    slurm::array_spec(&live)
+                );
+                tasks.retain(|t| !live.contains(&t.id));
+            }
+        }
+    }
+    let jobs = jobs.unwrap_or(cores()).clamp(1, tasks.len().max(1));
     tracing::info!("run directory: {}", dir.display());
     eprint!(
         "{}",
         estimate::estimate(
-            scenario,
-            session.registry,
+            &run.points[0].scenario,
+            run.points[0].registry,
             Path::new(RUNS_ROOT),
             jobs as u64
         )
         .render()
     );
-    if reps > 1 {
-        tracing::info!("{reps} repetitions, {jobs} at a time");
+    if tasks.len() > 1 {
+        tracing::info!("{} tasks, {jobs} at a time", tasks.len());
     }
-
-    let cache = cache::Cache::new(cache::default_dir(), &session.plugins)?;
-    let cache = Some(if args.fresh {
-        cache.store_only()
-    } else {
-        cache
-    });
+    let cache = open_cache(run, fresh)?;
     let next = AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<(u64, Result<Vec<StageStatus>>)>> = Default::default();
+    let results: std::sync::Mutex<Vec<(Task, Result<Vec<StageStatus>>)>> = Default::default();
+    let alone = tasks.len() == 1;
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst) as u64;
-                if k >= reps || stop.load(Ordering::SeqCst) {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= tasks.len() || stop.load(Ordering::SeqCst) {
                     break;
                 }
-                let (rep_dir, prefix) = if reps == 1 {
-                    (dir.clone(), String::new())
-                } else {
-                    (
-                        dir.join(format!("rep-{k}")),
-                        format!("rep {k} (seed {}): ", scenario.seed + k),
-                    )
-                };
-                let bars = Bars::new(&prefix);
+                let task = &tasks[i];
+                let bars = Bars::new(&task_prefix(run, task));
                 let opts = RunOptions {
                     stop,
                     events: &bars,
-                    cache: cache.as_ref(),
+                    cache: Some(&cache),
                 };
-                let r = runner::run_repetition(scenario, scenario.seed + k, &rep_dir, &opts);
-                results.lock().unwrap().push((k, r));
+                let r = crate::task::run(
+                    task,
+                    &run.points[task.point].scenario,
+                    &run.name,
+                    &opts,
+                    alone,
+                );
+                results.lock().unwrap().push((task.clone(), r));
             });
         }
     });
 
     let mut results = results.into_inner().unwrap();
-    results.sort_by_key(|(k, _)| *k);
+    results.sort_by_key(|(t, _)| t.id);
     let mut failed = None;
-    let mut unfinished = false;
-    for (k, r) in results {
+    let mut unfinished = results.len() < tasks.len();
+    for (task, r) in results {
         match r {
             Ok(statuses) => {
-                for s in &statuses {
-                    unfinished |= !s.completed;
-                    println!(
-                        "{}stage `{}`: {} ({} episodes, {} env steps, {:.1} s)",
-                        if reps > 1 {
-                            format!("rep {k} (seed {}): ", scenario.seed + k)
-                        } else {
-                            String::new()
-                        },
-                        s.stage,
-                        s.stopped,
-                        s.episodes,
-                        s.env_steps,
-                        s.wall_time_s
-                    );
-                }
+                unfinished |= statuses.iter().any(|s| !s.completed);
+                print_statuses(run, &task, &statuses);
             }
             Err(e) => {
-                if reps > 1 {
-                    eprintln!("error: repetition {k} failed: {e:#}");
+                if tasks.len() > 1 {
+                    eprintln!("error: {} failed: {e:#}", task.label);
                 }
                 failed = Some(e);
             }
@@ -294,4 +473,189 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             ExitCode::SUCCESS
         }),
     }
+}
+
+/// `rlrt run --resume RUN_DIR --task K`: one task, in this process alone (a Slurm array task).
+fn run_array_task(
+    dir: &Path,
+    k: usize,
+    fresh: bool,
+    stop: &'static AtomicBool,
+) -> Result<ExitCode> {
+    let run = open_run(dir)?;
+    let tasks = run.plan.tasks();
+    let task = tasks.get(k).with_context(|| {
+        format!(
+            "--task {k}: {} has {} task(s), numbered 0 to {}",
+            dir.display(),
+            tasks.len(),
+            tasks.len() - 1
+        )
+    })?;
+    if let Some(job) = crate::task::slurm_job() {
+        tracing::info!(
+            "Slurm array task {job}: {} in {}",
+            task.label,
+            task.dir.display()
+        );
+    }
+    let cache = open_cache(&run, fresh)?;
+    let bars = Bars::new(&task_prefix(&run, task));
+    let opts = RunOptions {
+        stop,
+        events: &bars,
+        cache: Some(&cache),
+    };
+    let statuses = crate::task::run(
+        task,
+        &run.points[task.point].scenario,
+        &run.name,
+        &opts,
+        true,
+    )
+    .with_context(|| format!("task {k} ({}) of {}", task.label, dir.display()))?;
+    print_statuses(&run, task, &statuses);
+    Ok(if statuses.iter().all(|s| s.completed) {
+        ExitCode::SUCCESS
+    } else {
+        println!(
+            "unfinished: continue with `rlrt run --resume {} --slurm`",
+            dir.display()
+        );
+        ExitCode::from(3)
+    })
+}
+
+/// The peak memory of earlier array tasks of scenario `name` under `runs` (MiB), with how many
+/// recorded one.
+fn measured_memory(runs: &Path, name: &str) -> Option<(u64, usize)> {
+    fn walk(dir: &Path, depth: usize, name: &str, found: &mut Vec<u64>) {
+        if let Some(r) = crate::task::TaskRecord::read(dir) {
+            if r.scenario == name && r.alone && r.state == "done" {
+                found.extend(r.peak_rss_mib);
+            }
+        }
+        if depth == 0 {
+            return;
+        }
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let is_hidden = e.file_name().to_string_lossy().starts_with('.');
+            if !is_hidden && e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&e.path(), depth - 1, name, found);
+            }
+        }
+    }
+    let mut found = Vec::new();
+    walk(runs, 3, name, &mut found);
+    Some((*found.iter().max()?, found.len()))
+}
+
+/// `rlrt run --slurm`: writes the job-array script and submits it (prints it with --dry-run).
+/// On resume it submits the tasks that are neither done nor running nor queued.
+fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
+    let dir = &run.plan.dir;
+    let mut tasks = run.plan.tasks();
+    if resume {
+        if let Some(holder) = Lock::holder(&dir.join(RUN_LOCK))? {
+            anyhow::bail!(
+                "{} is being run here by {holder}: stop it before resubmitting it to Slurm",
+                dir.display()
+            );
+        }
+        let queue = if slurm::submissions(dir)?.is_empty() {
+            None
+        } else {
+            Some(slurm::queue()?)
+        };
+        let views = crate::status::views(run, queue.as_ref())?;
+        let keep: Vec<usize> = views
+            .iter()
+            .filter(|v| v.state.resumable())
+            .map(|v| v.task.id)
+            .collect();
+        if keep.is_empty() {
+            let mut words: Vec<&str> = views.iter().map(|v| v.state.word()).collect();
+            words.dedup();
+            println!(
+                "nothing to resubmit: every task of {} is done, running or queued (`rlrt status {}`)",
+                dir.display(),
+                dir.display()
+            );
+            return Ok(ExitCode::SUCCESS);
+        }
+        tasks.retain(|t| keep.contains(&t.id));
+    }
+    let point = &run.points[0];
+    let mem = measured_memory(Path::new(RUNS_ROOT), &run.name).map(|(peak, n)| {
+        let mib = (peak as f64 * 1.25).ceil() as u64 + 256;
+        slurm::Measured {
+            value: format!("{mib}M"),
+            why: format!(
+                "the peak of {n} earlier array task(s) of `{}` was {peak} MiB; +25 % + 256 MiB",
+                run.name
+            ),
+        }
+    });
+    let est = estimate::estimate(&point.scenario, point.registry, Path::new(RUNS_ROOT), 1);
+    let time = est.unknown().is_empty().then(|| {
+        let per = est.per_repetition();
+        slurm::Measured {
+            value: slurm::slurm_time(per * 1.5 + 600.0),
+            why: format!(
+                "earlier runs give {} per repetition (`rlrt check`); x1.5 + 10 min",
+                estimate::duration(per)
+            ),
+        }
+    });
+    let mut plugin_path: Vec<PathBuf> = Vec::new();
+    for p in &point.plugins {
+        if let Some(parent) = p.file.parent() {
+            let abs = std::path::absolute(parent)?;
+            if !plugin_path.contains(&abs) {
+                plugin_path.push(abs);
+            }
+        }
+    }
+    let input = slurm::ScriptInput {
+        plan: &run.plan,
+        tasks: &tasks,
+        name: &run.name,
+        exe: std::env::current_exe()
+            .and_then(std::fs::canonicalize)
+            .context("finding the rlrt executable")?,
+        cache: std::path::absolute(cache::default_dir())?,
+        plugin_path,
+        cwd: std::env::current_dir()?,
+        args,
+        mem,
+        time,
+    };
+    let text = slurm::script(&input);
+    if args.dry_run {
+        eprintln!(
+            "dry run: nothing was created or submitted; without --dry-run, rlrt creates {} and submits this script",
+            dir.display()
+        );
+        print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let ids: Vec<usize> = tasks.iter().map(|t| t.id).collect();
+    let sub = slurm::submit(dir, &text, &ids).with_context(|| {
+        format!(
+            "submitting {}; the run directory is kept: `rlrt run --resume {} --slurm` submits it again, `rlrt run --resume {}` runs it here",
+            dir.display(),
+            dir.display(),
+            dir.display()
+        )
+    })?;
+    println!(
+        "submitted Slurm job {} — {} array task(s) ({}), script {}",
+        sub.job_id,
+        ids.len(),
+        slurm::array_spec(&ids),
+        dir.join(&sub.script).display()
+    );
+    println!("run directory: {}", dir.display());
+    println!("watch it with `rlrt status {}`", dir.display());
+    Ok(ExitCode::SUCCESS)
 }
