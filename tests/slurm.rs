@@ -1,0 +1,564 @@
+//! `rlrt run --slurm`, `--sweep`, `rlrt status`, shared cached stages and writer locks, through
+//! the real binary — and, where `sbatch` is on PATH, through a real Slurm (`.ci/run` starts a
+//! single-node one with `tests/slurm-up.sh`). Without `sbatch` the Slurm tests skip with one
+//! line, unless RLRT_REQUIRE_SLURM is set (CI), where they fail instead.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Slurm tests one at a time: the node has few CPUs, and the shared-stage test wants two of its
+/// own tasks to run at once.
+static SLURM: Mutex<()> = Mutex::new(());
+
+/// True when `sbatch` is on PATH; otherwise skips (one line) or, under RLRT_REQUIRE_SLURM,
+/// fails.
+fn have_slurm(test: &str) -> bool {
+    let found = Command::new("sbatch").arg("--version").output().is_ok();
+    if !found {
+        assert!(
+            std::env::var_os("RLRT_REQUIRE_SLURM").is_none(),
+            "{test}: RLRT_REQUIRE_SLURM is set but sbatch is not on PATH (run tests/slurm-up.sh)"
+        );
+        eprintln!(
+            "skipping {test}: sbatch is not on PATH (tests/slurm-up.sh starts a single-node Slurm)"
+        );
+    }
+    found
+}
+
+fn scenario(name: &str) -> String {
+    root()
+        .join("scenarios")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// A working directory and an artifact cache for one test.
+struct Place {
+    tmp: tempfile::TempDir,
+}
+
+impl Place {
+    fn new() -> Place {
+        Place {
+            tmp: tempfile::tempdir().unwrap(),
+        }
+    }
+    fn path(&self, p: &str) -> PathBuf {
+        self.tmp.path().join(p)
+    }
+    fn cache(&self) -> PathBuf {
+        self.path("cache")
+    }
+    fn rlrt(&self, args: &[&str]) -> std::process::Output {
+        rlrt_with_cache(self.tmp.path(), &self.cache(), args)
+    }
+}
+
+/// `rlrt ARGS`, asserting success; stdout.
+fn ok(place: &Place, args: &[&str]) -> String {
+    let o = place.rlrt(args);
+    let (out, err) = text(&o);
+    assert!(
+        o.status.success(),
+        "rlrt {args:?}\nstdout:\n{out}\nstderr:\n{err}"
+    );
+    out
+}
+
+/// The job id in `rlrt run --slurm`'s output.
+fn job_id(stdout: &str) -> String {
+    stdout
+        .split_whitespace()
+        .skip_while(|w| *w != "job")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no job id in:\n{stdout}"))
+        .to_string()
+}
+
+/// Waits until Slurm no longer lists job `id` (every array task ended).
+fn wait_for_job(id: &str) {
+    let start = Instant::now();
+    loop {
+        let o = Command::new("squeue")
+            .args(["-h", "-j", id, "-o", "%T"])
+            .output()
+            .expect("squeue runs");
+        if String::from_utf8_lossy(&o.stdout).trim().is_empty() {
+            return;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(600),
+            "job {id} still queued after 10 min:\n{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+/// `summary.json` of `rlrt report DIR` with what depends on the clock or the directory left out
+/// (throughput, paths).
+fn report(place: &Place, dir: &Path) -> serde_json::Value {
+    let out = place.path(&format!(
+        "report-{}",
+        dir.file_name().unwrap().to_string_lossy()
+    ));
+    ok(
+        place,
+        &[
+            "report",
+            dir.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-strip",
+        ],
+    );
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("inputs");
+    for a in v["agents"].as_array_mut().unwrap() {
+        let a = a.as_object_mut().unwrap();
+        a.remove("throughput");
+        a.remove("sources");
+    }
+    v
+}
+
+fn agent_names(summary: &serde_json::Value) -> Vec<String> {
+    summary["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["name"].as_str().unwrap().to_string())
+        .collect()
+}
+
+const SMALL_DQN: [&str; 6] = [
+    "--set",
+    "stages.train.eval=Eval(every_episodes: 10, episodes: 3)",
+    "--set",
+    "stages.train.agent.warmup_steps=300",
+    "--set",
+    "stages.train.agent.hidden=[32, 32]",
+];
+
+fn run_args<'a>(scenario: &'a str, out: &'a str, rest: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec!["run", scenario, "--out", out];
+    a.extend_from_slice(rest);
+    a
+}
+
+#[test]
+fn figure4_dry_run_prints_the_script_and_creates_nothing() {
+    let place = Place::new();
+    let out = place.path("fig4");
+    let o = place.rlrt(&[
+        "run",
+        &scenario("figure4.ron"),
+        "--reps",
+        "25",
+        "--slurm",
+        "--dry-run",
+        "--out",
+        out.to_str().unwrap(),
+        "--partition",
+        "long",
+        "--sbatch-arg=--account=proj42",
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    for needle in [
+        "#!/bin/bash\n",
+        "#SBATCH --array=0-24\n",
+        "#SBATCH --partition=long\n",
+        "#SBATCH --account=proj42\n",
+        "#SBATCH --signal=B:TERM@120\n",
+        "#SBATCH --requeue\n",
+        &format!("#SBATCH --output={}/slurm/logs/%A_%a.log\n", out.display()),
+        "#    24  rep-24  (24)\n",
+        &format!(
+            "run --resume {} --task \"$SLURM_ARRAY_TASK_ID\"\n",
+            out.display()
+        ),
+    ] {
+        assert!(
+            stdout.contains(needle),
+            "script lacks {needle:?}:\n{stdout}"
+        );
+    }
+    assert!(
+        stderr.contains("nothing was created or submitted"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "--dry-run created {}", out.display());
+    assert!(!place.path("runs").exists());
+}
+
+#[test]
+fn an_array_task_run_by_hand_records_its_memory_for_the_next_scripts_default() {
+    let place = Place::new();
+    let runs = place.path("runs");
+    let dir = runs.join("first");
+    let s = scenario("cartpole-random.ron");
+    ok(
+        &place,
+        &run_args(&s, dir.to_str().unwrap(), &["--reps", "2"]),
+    );
+    // Repetition 1 again, alone, as an array task runs it.
+    std::fs::remove_dir_all(dir.join("rep-1")).unwrap();
+    let out = ok(
+        &place,
+        &["run", "--resume", dir.to_str().unwrap(), "--task", "1"],
+    );
+    assert!(out.contains("stage `train`"), "{out}");
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("rep-1/task.json")).unwrap()).unwrap();
+    assert_eq!(record["state"], "done");
+    assert_eq!(record["alone"], true);
+    let peak = record["peak_rss_mib"]
+        .as_u64()
+        .expect("peak memory recorded");
+    assert!(peak > 0);
+    let o = place.rlrt(&[
+        "run",
+        &s,
+        "--slurm",
+        "--dry-run",
+        "--out",
+        place.path("second").to_str().unwrap(),
+    ]);
+    let (script, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let mib = (peak as f64 * 1.25).ceil() as u64 + 256;
+    assert!(
+        script.contains(&format!("#SBATCH --mem={mib}M\n")),
+        "expected --mem={mib}M from the peak {peak} MiB:\n{script}"
+    );
+    let o = place.rlrt(&["run", "--resume", dir.to_str().unwrap(), "--task", "2"]);
+    assert_user_error(&o, &["--task 2", "has 2 task(s), numbered 0 to 1"]);
+}
+
+#[test]
+fn a_second_writer_is_refused_naming_the_holder_and_status_sees_a_killed_one() {
+    let place = Place::new();
+    let dir = place.path("long");
+    let s = scenario("cartpole-dqn.ron");
+    let mut args = run_args(
+        &s,
+        dir.to_str().unwrap(),
+        &["--set", "stages.train.budget=Steps(10000000)"],
+    );
+    args.extend_from_slice(&SMALL_DQN);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(&args)
+        .current_dir(place.tmp.path())
+        .env("RLRT_CACHE", place.cache())
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !dir.join("train/episodes.csv").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let pid = child.id().to_string();
+    let o = place.rlrt(&["run", "--resume", dir.to_str().unwrap()]);
+    assert_user_error(&o, &["is being run by pid", &pid, "refused"]);
+    let status = ok(&place, &["status", dir.to_str().unwrap()]);
+    assert!(
+        status.contains("running") && status.contains(&pid),
+        "{status}"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let status = ok(&place, &["status", dir.to_str().unwrap()]);
+    assert!(
+        status.contains("failed") && status.contains("without recording why"),
+        "{status}"
+    );
+}
+
+#[test]
+fn a_local_two_by_two_sweep_gives_four_labelled_curves() {
+    let place = Place::new();
+    let dir = place.path("sweep");
+    let s = scenario("cartpole-dqn.ron");
+    let mut args = run_args(
+        &s,
+        dir.to_str().unwrap(),
+        &[
+            "--set",
+            "stages.train.budget=Episodes(12)",
+            "--sweep",
+            "stages.train.agent.learning_rate=1e-3,5e-4",
+            "--sweep",
+            "stages.train.agent.batch_size=16,32",
+            "--reps",
+            "2",
+        ],
+    );
+    args.extend_from_slice(&SMALL_DQN);
+    let out = ok(&place, &args);
+    assert!(
+        out.contains("learning_rate=5e-4,batch_size=16/rep-1 (seed 1): stage `train`"),
+        "{out}"
+    );
+    let ron =
+        std::fs::read_to_string(dir.join("learning_rate=5e-4,batch_size=16/run.ron")).unwrap();
+    assert!(
+        ron.contains("learning_rate: 0.0005") && ron.contains("batch_size: 16"),
+        "{ron}"
+    );
+    let status = ok(&place, &["status", dir.to_str().unwrap()]);
+    assert!(status.contains("8 task(s): 8 done"), "{status}");
+    let mut names = agent_names(&report(&place, &dir));
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "learning_rate=1e-3,batch_size=16/train",
+            "learning_rate=1e-3,batch_size=32/train",
+            "learning_rate=5e-4,batch_size=16/train",
+            "learning_rate=5e-4,batch_size=32/train",
+        ]
+    );
+}
+
+/// `built` lines of `cache.log` for stage `stage`.
+fn built(cache: &Path, stage: &str) -> usize {
+    let log = std::fs::read_to_string(cache.join("cache.log")).unwrap_or_default();
+    log.lines()
+        .filter(|l| l.contains(" built ") && l.ends_with(&format!("stage={stage}")))
+        .count()
+}
+
+const SHARED: [&str; 4] = [
+    "--set",
+    "stages.random.budget=Episodes(300)",
+    "--set",
+    "stages.dqn.budget=Episodes(5)",
+];
+
+/// Starts `rlrt ARGS` in `place` without waiting.
+fn spawn(place: &Place, args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(args)
+        .current_dir(place.tmp.path())
+        .env("RLRT_CACHE", place.cache())
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn two_local_runs_that_share_a_stage_build_it_once() {
+    let place = Place::new();
+    let s = scenario("compare-cartpole.ron");
+    let children: Vec<_> = ["a", "b"]
+        .iter()
+        .map(|name| {
+            let out = place.path(name);
+            let mut args = run_args(&s, out.to_str().unwrap(), &["--reps", "1"]);
+            args.extend_from_slice(&SHARED);
+            spawn(&place, &args)
+        })
+        .collect();
+    for c in children {
+        let o = c.wait_with_output().unwrap();
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    assert_eq!(built(&place.cache(), "random"), 1);
+    assert_eq!(built(&place.cache(), "dqn"), 1);
+    let rows = |run: &str| csv_without_time(&place.path(run).join("random/episodes.csv"));
+    assert_eq!(rows("a"), rows("b"));
+    assert_eq!(rows("a").len(), 300);
+}
+
+#[test]
+fn slurm_repetitions_report_as_the_same_run_done_here() {
+    if !have_slurm("slurm_repetitions_report_as_the_same_run_done_here") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let place = Place::new();
+    let s = scenario("cartpole-dqn.ron");
+    let mut rest = vec!["--reps", "3", "--set", "stages.train.budget=Steps(3000)"];
+    rest.extend_from_slice(&SMALL_DQN);
+    let (here, there) = (place.path("here"), place.path("there"));
+    ok(&place, &run_args(&s, here.to_str().unwrap(), &rest));
+    let mut slurm_rest = rest.clone();
+    slurm_rest.push("--slurm");
+    let out = ok(&place, &run_args(&s, there.to_str().unwrap(), &slurm_rest));
+    assert!(out.contains("3 array task(s) (0-2)"), "{out}");
+    let job = job_id(&out);
+    wait_for_job(&job);
+    let status = ok(&place, &["status", there.to_str().unwrap()]);
+    assert!(status.contains("3 task(s): 3 done"), "{status}");
+    for k in 0..3 {
+        assert!(status.contains(&format!("{job}_{k}")), "{status}");
+        let log = there.join(format!("slurm/logs/{job}_{k}.log"));
+        let log = std::fs::read_to_string(&log).unwrap();
+        assert!(log.contains("budget reached: 3000 env steps"), "{log}");
+    }
+    assert_eq!(report(&place, &here), report(&place, &there));
+}
+
+#[test]
+fn scancel_of_one_task_and_resume_slurm_lose_and_duplicate_no_rows() {
+    if !have_slurm("scancel_of_one_task_and_resume_slurm_lose_and_duplicate_no_rows") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let place = Place::new();
+    let s = scenario("cartpole-dqn.ron");
+    let mut rest = vec![
+        "--reps",
+        "2",
+        "--set",
+        "stages.train.budget=Steps(15000)",
+        "--set",
+        "stages.train.checkpoint_every=5",
+    ];
+    rest.extend_from_slice(&SMALL_DQN);
+    let (here, there) = (place.path("here"), place.path("there"));
+    let mut slurm_rest = rest.clone();
+    slurm_rest.push("--slurm");
+    let job = job_id(&ok(
+        &place,
+        &run_args(&s, there.to_str().unwrap(), &slurm_rest),
+    ));
+    // Cancel task 1 once it has written some episodes.
+    let csv = there.join("rep-1/train/episodes.csv");
+    let start = Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 20 {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "task 1 did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let o = Command::new("scancel")
+        .arg(format!("{job}_1"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{:?}", o);
+    wait_for_job(&job);
+    let status = ok(&place, &["status", there.to_str().unwrap()]);
+    assert!(status.contains("1 done, 1 interrupted"), "{status}");
+    let interrupted_rows = std::fs::read_to_string(&csv).unwrap().lines().count();
+
+    let out = ok(
+        &place,
+        &["run", "--resume", there.to_str().unwrap(), "--slurm"],
+    );
+    assert!(out.contains("1 array task(s) (1)"), "{out}");
+    let again = job_id(&out);
+    assert!(std::fs::read_to_string(there.join("slurm/submit-2.sbatch"))
+        .unwrap()
+        .contains("#SBATCH --array=1\n"));
+    wait_for_job(&again);
+    let status = ok(&place, &["status", there.to_str().unwrap()]);
+    assert!(status.contains("2 task(s): 2 done"), "{status}");
+    assert!(status.contains(&format!("{again}_1")), "{status}");
+    let out = ok(
+        &place,
+        &["run", "--resume", there.to_str().unwrap(), "--slurm"],
+    );
+    assert!(out.contains("nothing to resubmit"), "{out}");
+
+    ok(&place, &run_args(&s, here.to_str().unwrap(), &rest));
+    for k in 0..2 {
+        let rel = format!("rep-{k}/train/episodes.csv");
+        let (a, b) = (
+            csv_without_time(&here.join(&rel)),
+            csv_without_time(&there.join(&rel)),
+        );
+        assert_eq!(
+            a, b,
+            "{rel}: the resumed run differs from the uninterrupted one"
+        );
+    }
+    assert!(csv_without_time(&csv).len() > interrupted_rows);
+}
+
+#[test]
+fn a_slurm_two_by_two_sweep_gives_four_labelled_curves() {
+    if !have_slurm("a_slurm_two_by_two_sweep_gives_four_labelled_curves") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let place = Place::new();
+    let dir = place.path("sweep");
+    let s = scenario("cartpole-dqn.ron");
+    let mut rest = vec![
+        "--set",
+        "stages.train.budget=Episodes(10)",
+        "--sweep",
+        "stages.train.agent.learning_rate=1e-3,5e-4",
+        "--sweep",
+        "stages.train.agent.gamma=0.9,0.99",
+        "--slurm",
+    ];
+    rest.extend_from_slice(&SMALL_DQN);
+    let out = ok(&place, &run_args(&s, dir.to_str().unwrap(), &rest));
+    assert!(out.contains("4 array task(s) (0-3)"), "{out}");
+    wait_for_job(&job_id(&out));
+    let status = ok(&place, &["status", dir.to_str().unwrap()]);
+    assert!(status.contains("4 task(s): 4 done"), "{status}");
+    assert!(
+        status.contains("learning_rate=5e-4,gamma=0.9/rep-0"),
+        "{status}"
+    );
+    let mut names = agent_names(&report(&place, &dir));
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "learning_rate=1e-3,gamma=0.9/train",
+            "learning_rate=1e-3,gamma=0.99/train",
+            "learning_rate=5e-4,gamma=0.9/train",
+            "learning_rate=5e-4,gamma=0.99/train",
+        ]
+    );
+}
+
+#[test]
+fn slurm_tasks_that_share_a_stage_build_it_once() {
+    if !have_slurm("slurm_tasks_that_share_a_stage_build_it_once") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let place = Place::new();
+    let dir = place.path("shared");
+    let s = scenario("compare-cartpole.ron");
+    let mut rest = vec![
+        "--reps",
+        "1",
+        "--sweep",
+        "stages.dqn.agent.learning_rate=1e-3,5e-4",
+        "--slurm",
+    ];
+    rest.extend_from_slice(&SHARED);
+    let out = ok(&place, &run_args(&s, dir.to_str().unwrap(), &rest));
+    wait_for_job(&job_id(&out));
+    let status = ok(&place, &["status", dir.to_str().unwrap()]);
+    assert!(status.contains("2 task(s): 2 done"), "{status}");
+    // Both points have the `random` stage; the cache built it once, and built each `dqn`.
+    assert_eq!(built(&place.cache(), "random"), 1);
+    assert_eq!(built(&place.cache(), "dqn"), 2);
+    let rows = |p: &str| csv_without_time(&dir.join(p).join("random/episodes.csv"));
+    assert_eq!(rows("learning_rate=1e-3"), rows("learning_rate=5e-4"));
+}
