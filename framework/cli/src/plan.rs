@@ -121,9 +121,12 @@ impl Plan {
     }
 }
 
+/// The inputs of `rlrt report` with the labels of sweep points (`--label DIR=NAME` pairs).
+pub type ReportInputs = (Vec<PathBuf>, Vec<(PathBuf, String)>);
+
 /// Run directories for `rlrt report`: a sweep's run directory stands for its points' folders,
 /// each labelled by its point (`--label <point dir>=<label>`); other directories stay as given.
-pub fn report_inputs(dirs: Vec<PathBuf>) -> Result<(Vec<PathBuf>, Vec<(PathBuf, String)>)> {
+pub fn report_inputs(dirs: Vec<PathBuf>) -> Result<ReportInputs> {
     let (mut inputs, mut labels) = (Vec::new(), Vec::new());
     for dir in dirs {
         let plan = Plan::read(&dir, 1, 0)?;

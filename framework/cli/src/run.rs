@@ -392,6 +392,16 @@ fn run_here(
             }
         }
     }
+    for t in &tasks {
+        if let Some(holder) = Lock::holder(&t.dir.join(crate::task::WRITER_LOCK))? {
+            anyhow::bail!(
+                "{} ({}) is being written by {holder}: a second writer is refused. Wait for it (`rlrt status {}`), or stop that process first",
+                t.dir.display(),
+                t.label,
+                dir.display()
+            );
+        }
+    }
     let jobs = jobs.unwrap_or(cores()).clamp(1, tasks.len().max(1));
     tracing::info!("run directory: {}", dir.display());
     eprint!(
@@ -574,8 +584,6 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
             .map(|v| v.task.id)
             .collect();
         if keep.is_empty() {
-            let mut words: Vec<&str> = views.iter().map(|v| v.state.word()).collect();
-            words.dedup();
             println!(
                 "nothing to resubmit: every task of {} is done, running or queued (`rlrt status {}`)",
                 dir.display(),
