@@ -183,6 +183,7 @@ fn open_run_ron(dir: &Path) -> Result<(Session, PathBuf)> {
 
 /// Opens an existing run directory: its scenario, sweep points and tasks.
 pub fn open_run(dir: &Path) -> Result<OpenRun> {
+    let dir = &std::path::absolute(dir).with_context(|| format!("resolving {}", dir.display()))?;
     let (base, origin) = open_run_ron(dir)?;
     let name = base.scenario.display_name(&origin);
     let plan = Plan::read(dir, base.scenario.repetitions, base.scenario.seed)?;

@@ -107,7 +107,7 @@ fn progress(scenario: &Scenario, dir: &Path) -> (bool, String, String) {
             continue;
         }
         let what = match stage {
-            Stage::Train(t) => {
+            Stage::Train(t) if sdir.join("episodes.csv").exists() => {
                 let (ep, steps, wall) = last_row(&sdir.join("episodes.csv")).unwrap_or_default();
                 match &t.budget {
                     Budget::Episodes(b) => format!("{ep}/{b} episodes"),
@@ -252,25 +252,19 @@ pub fn status(args: StatusArgs) -> Result<ExitCode> {
             None => String::new(),
         }
     );
-    let width = views
-        .iter()
-        .map(|v| v.task.label.len())
-        .max()
-        .unwrap_or(5)
-        .max(5);
-    let swidth = views
-        .iter()
-        .map(|v| v.stage.len())
-        .max()
-        .unwrap_or(5)
-        .max(5);
+    let w =
+        |f: &dyn Fn(&View) -> usize, min: usize| views.iter().map(f).max().unwrap_or(0).max(min);
+    let width = w(&|v| v.task.label.len(), 5);
+    let swidth = w(&|v| v.stage.len(), 5);
+    let pwidth = w(&|v| v.progress.len(), 8);
+    let jwidth = w(&|v| v.job.as_ref().map_or(1, |j| j.len()), 9);
     println!(
-        "{:>4}  {:width$}  {:11}  {:swidth$}  {:28}  {:10}  detail",
+        "{:>4}  {:width$}  {:11}  {:swidth$}  {:pwidth$}  {:jwidth$}  detail",
         "task", "label", "state", "stage", "progress", "slurm job"
     );
     for v in &views {
         println!(
-            "{:>4}  {:width$}  {:11}  {:swidth$}  {:28}  {:10}  {}",
+            "{:>4}  {:width$}  {:11}  {:swidth$}  {:pwidth$}  {:jwidth$}  {}",
             v.task.id,
             v.task.label,
             v.state.word(),
