@@ -367,7 +367,7 @@ fn run_here(
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let dir = &run.plan.dir;
-    let _run_lock = match Lock::try_acquire(&dir.join(RUN_LOCK))? {
+    let _run_lock = match Lock::try_acquire_within(&dir.join(RUN_LOCK), crate::task::PATIENCE)? {
         Ok(lock) => lock,
         Err(holder) => anyhow::bail!(
             "{} is being run by {}: a second `rlrt run --resume` of a live run is refused. Wait for it to finish, or stop it (Ctrl-C, or kill that pid) and resume then",

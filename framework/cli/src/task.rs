@@ -15,6 +15,9 @@ use std::path::Path;
 
 /// A task folder's writer lock.
 pub const WRITER_LOCK: &str = ".writer.lock";
+/// How long a writer tries again before it is refused (an `rlrt status` probing the lock holds
+/// it for an instant).
+pub const PATIENCE: std::time::Duration = std::time::Duration::from_secs(1);
 /// A task folder's record.
 pub const RECORD_FILE: &str = "task.json";
 
@@ -100,7 +103,7 @@ pub fn run(
 ) -> Result<Vec<StageStatus>> {
     std::fs::create_dir_all(&task.dir)
         .with_context(|| format!("creating {}", task.dir.display()))?;
-    let _lock = match Lock::try_acquire(&task.dir.join(WRITER_LOCK))? {
+    let _lock = match Lock::try_acquire_within(&task.dir.join(WRITER_LOCK), PATIENCE)? {
         Ok(lock) => lock,
         Err(holder) => anyhow::bail!(
             "{} ({}) is being written by {}: a second writer is refused. Wait for it to finish (`rlrt status`), or stop that process first",

@@ -96,6 +96,24 @@ impl Lock {
         }
     }
 
+    /// Like [`Lock::try_acquire`], trying again for up to `patience` before answering that the
+    /// lock is held: [`Lock::holder`] takes a free lock for an instant, and a writer that starts
+    /// just then must not be refused for it.
+    pub fn try_acquire_within(
+        path: &Path,
+        patience: std::time::Duration,
+    ) -> Result<std::result::Result<Lock, Option<Holder>>> {
+        let start = std::time::Instant::now();
+        loop {
+            match Lock::try_acquire(path)? {
+                Err(_) if start.elapsed() < patience => {
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+                other => return Ok(other),
+            }
+        }
+    }
+
     /// Takes the lock at `path`, waiting for it while another process holds it; `on_wait` is
     /// called once, with the holder, when it has to wait.
     pub fn acquire(path: &Path, on_wait: impl FnOnce(Option<&Holder>)) -> Result<Lock> {
