@@ -183,7 +183,6 @@ fn open_run_ron(dir: &Path) -> Result<(Session, PathBuf)> {
 
 /// Opens an existing run directory: its scenario, sweep points and tasks.
 pub fn open_run(dir: &Path) -> Result<OpenRun> {
-    let dir = &std::path::absolute(dir).with_context(|| format!("resolving {}", dir.display()))?;
     let (base, origin) = open_run_ron(dir)?;
     let name = base.scenario.display_name(&origin);
     let plan = Plan::read(dir, base.scenario.repetitions, base.scenario.seed)?;
@@ -222,7 +221,6 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
         .out
         .clone()
         .unwrap_or_else(|| rundir::default_dir(Path::new("runs"), &name));
-    let dir = std::path::absolute(&dir).with_context(|| format!("resolving {}", dir.display()))?;
     let sweep = if args.sweeps.is_empty() {
         None
     } else {
@@ -594,6 +592,9 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
         }
         tasks.retain(|t| keep.contains(&t.id));
     }
+    // The script names every path absolutely: tasks start wherever Slurm starts them.
+    let absolute =
+        |p: &Path| std::path::absolute(p).with_context(|| format!("resolving {}", p.display()));
     let point = &run.points[0];
     let mem = measured_memory(Path::new(RUNS_ROOT), &run.name).map(|(peak, n)| {
         let mib = (peak as f64 * 1.25).ceil() as u64 + 256;
@@ -619,20 +620,29 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
     let mut plugin_path: Vec<PathBuf> = Vec::new();
     for p in &point.plugins {
         if let Some(parent) = p.file.parent() {
-            let abs = std::path::absolute(parent)?;
+            let abs = absolute(parent)?;
             if !plugin_path.contains(&abs) {
                 plugin_path.push(abs);
             }
         }
     }
+    let plan = Plan {
+        dir: absolute(dir)?,
+        ..run.plan.clone()
+    };
+    let tasks: Vec<Task> = plan
+        .tasks()
+        .into_iter()
+        .filter(|t| tasks.iter().any(|u| u.id == t.id))
+        .collect();
     let input = slurm::ScriptInput {
-        plan: &run.plan,
+        plan: &plan,
         tasks: &tasks,
         name: &run.name,
         exe: std::env::current_exe()
             .and_then(std::fs::canonicalize)
             .context("finding the rlrt executable")?,
-        cache: std::path::absolute(cache::default_dir())?,
+        cache: absolute(&cache::default_dir())?,
         plugin_path,
         cwd: std::env::current_dir()?,
         args,
