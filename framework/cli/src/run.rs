@@ -41,7 +41,7 @@ pub struct RunArgs {
     #[arg(long)]
     reps: Option<u64>,
     /// Repetitions run in parallel (default: the number of cores, at most the repetitions).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "slurm")]
     jobs: Option<usize>,
     /// Recompute every stage instead of reusing completed ones from the artifact cache
     /// ($RLRT_CACHE, default runs/.cache); what it computes is still stored there.
@@ -322,7 +322,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     if args.slurm.slurm {
-        return submit(&run, &args.slurm, args.resume.is_some());
+        return submit(&run, &args.slurm, args.resume.is_some(), args.fresh);
     }
     run_here(&run, args.jobs, args.fresh, stop)
 }
@@ -561,7 +561,7 @@ fn measured_memory(runs: &Path, name: &str) -> Option<(u64, usize)> {
 
 /// `rlrt run --slurm`: writes the job-array script and submits it (prints it with --dry-run).
 /// On resume it submits the tasks that are neither done nor running nor queued.
-fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
+fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<ExitCode> {
     let dir = &run.plan.dir;
     let mut tasks = run.plan.tasks();
     if resume {
@@ -648,6 +648,7 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool) -> Result<ExitCode> {
         args,
         mem,
         time,
+        fresh,
     };
     let text = slurm::script(&input);
     if args.dry_run {

@@ -84,6 +84,8 @@ pub struct ScriptInput<'a> {
     pub mem: Option<Measured>,
     /// Time default from the estimate, when known.
     pub time: Option<Measured>,
+    /// Tasks recompute their stages (`--fresh`).
+    pub fresh: bool,
 }
 
 /// `path` quoted for a POSIX shell.
@@ -197,9 +199,10 @@ pub fn script(s: &ScriptInput<'_>) -> String {
         out += &format!("export RLRT_PLUGIN_PATH={}\n", quote(&joined));
     }
     out += &format!(
-        "exec {} run --resume {} --task \"$SLURM_ARRAY_TASK_ID\"\n",
+        "exec {} run --resume {} --task \"$SLURM_ARRAY_TASK_ID\"{}\n",
         quote(&s.exe),
-        quote(dir)
+        quote(dir),
+        if s.fresh { " --fresh" } else { "" }
     );
     out
 }
