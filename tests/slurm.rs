@@ -562,3 +562,38 @@ fn slurm_tasks_that_share_a_stage_build_it_once() {
     let rows = |p: &str| csv_without_time(&dir.join(p).join("random/episodes.csv"));
     assert_eq!(rows("learning_rate=1e-3"), rows("learning_rate=5e-4"));
 }
+
+#[test]
+fn bad_sweeps_a_missing_sbatch_and_status_of_a_non_run_are_errors_with_the_fix() {
+    let place = Place::new();
+    let s = scenario("cartpole-random.ron");
+    let o = place.rlrt(&["run", &s, "--sweep", "stages.train.budget"]);
+    assert_user_error(&o, &["--sweep stages.train.budget", "expected PATH=V1,V2"]);
+    let o = place.rlrt(&["run", &s, "--sweep", "stages.nosuch.budget=Episodes(1)"]);
+    assert_user_error(&o, &["sweep point `budget=Episodes(1)`"]);
+    let o = place.rlrt(&["status", place.path("nothing").to_str().unwrap()]);
+    assert_user_error(&o, &["is not a run directory"]);
+
+    let dir = place.path("kept");
+    let o = Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(["run", &s, "--slurm", "--out", dir.to_str().unwrap()])
+        .current_dir(place.tmp.path())
+        .env("PATH", place.path("no-bin"))
+        .env("RLRT_CACHE", place.cache())
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .output()
+        .unwrap();
+    assert_user_error(
+        &o,
+        &[
+            "running sbatch",
+            "needs Slurm's `sbatch` on PATH",
+            "tests/slurm-up.sh",
+            &format!(
+                "`rlrt run --resume {} --slurm` submits it again",
+                dir.display()
+            ),
+        ],
+    );
+    assert!(dir.join("run.ron").exists() && dir.join("slurm/submit-1.sbatch").exists());
+}
