@@ -2,7 +2,7 @@
 //! later run — of the same scenario or of another one that shares a prefix of stages — reuses
 //! them instead of recomputing.
 //!
-//! A stage's key is the SHA-256 of the rlrt version, the content of the `rlrt` executable and of
+//! A stage's key is the BLAKE3 hash of the rlrt version, the content of the `rlrt` executable and of
 //! every loaded plugin file (so a rebuilt plugin with an unchanged version gets new keys), the
 //! env, the repetition seed and the resolved configuration of this stage and every stage before
 //! it (later stages may use earlier ones by name). Entries live in `$RLRT_CACHE`, by default
@@ -19,7 +19,6 @@ use crate::loader::LoadedPlugin;
 use crate::lock::{Holder, Lock};
 use crate::scenario::{self, Scenario};
 use anyhow::{Context, Result};
-use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -43,14 +42,14 @@ pub struct Cache {
     reuse: bool,
 }
 
-/// The SHA-256 of a file's content, in hex.
+/// The BLAKE3 hash of a file's content, in hex.
 fn file_digest(path: &Path) -> Result<String> {
     let mut file = std::fs::File::open(path)
         .with_context(|| format!("reading {} for the cache key", path.display()))?;
-    let mut hasher = Sha256::new();
+    let mut hasher = blake3::Hasher::new();
     std::io::copy(&mut file, &mut hasher)
         .with_context(|| format!("reading {} for the cache key", path.display()))?;
-    Ok(format!("{:x}", hasher.finalize()))
+    Ok(hasher.finalize().to_hex().to_string())
 }
 
 /// The holder's words for a log line or a message: `pid 12 on host since …`, or `an unknown
@@ -94,7 +93,7 @@ impl Cache {
         for stage in &scenario.stages[..=index] {
             text += &scenario::to_ron(stage)?;
         }
-        Ok(format!("{:x}", Sha256::digest(text.as_bytes())))
+        Ok(blake3::hash(text.as_bytes()).to_hex().to_string())
     }
 
     fn entry(&self, key: &str) -> PathBuf {
@@ -249,7 +248,7 @@ mod tests {
     }
 
     #[test]
-    fn keys_are_sha256_and_change_with_a_plugin_files_content() {
+    fn keys_are_blake3_and_change_with_a_plugin_files_content() {
         let dir = tempfile::tempdir().unwrap();
         let plugin = dir.path().join("libp.so");
         std::fs::write(&plugin, b"one build").unwrap();
