@@ -1,7 +1,7 @@
 //! Running a scenario's stages into a run directory.
 //!
 //! [`run_repetition`] is the stage loop: for each stage it skips a completed one, reuses one from
-//! the artifact cache, or runs it — [`train`](train::train) (the episode loop),
+//! the artifact cache (waiting under the cache's claim while another run builds it), or runs it — [`train`](train::train) (the episode loop),
 //! [`collect`](collect::collect) or [`fit`](fit::fit) — and writes its `status.json`.
 //!
 //! Each `Train` stage writes `episodes.csv` (one row per episode, flushed as it happens; see
@@ -96,8 +96,16 @@ pub fn run_repetition(
             Some(cache) => Some(cache.key(scenario, seed, index)?),
             None => None,
         };
+        // A stage that others may build too is built under a claim: wait for whoever builds
+        // it, then look in the cache again.
+        let mut claim = None;
         if let (Some(cache), Some(key)) = (opts.cache, &key) {
-            if cache.restore(key, &stage_dir)? {
+            let mut reused = cache.restore(key, &stage_dir)?;
+            if !reused {
+                claim = Some(cache.claim(key, stage.name())?);
+                reused = cache.restore(key, &stage_dir)?;
+            }
+            if reused {
                 let status = read_status(&stage_dir)?.context("cache entry without status")?;
                 let msg = format!(
                     "reused from the cache ({})",
@@ -111,6 +119,9 @@ pub fn run_repetition(
                 });
                 continue;
             }
+        }
+        if let Some(c) = claim.as_mut() {
+            c.building();
         }
         std::fs::create_dir_all(&stage_dir)
             .with_context(|| format!("creating {}", stage_dir.display()))?;
