@@ -337,15 +337,23 @@ fn a_local_two_by_two_sweep_gives_four_labelled_curves() {
 
 /// `built` lines of `cache.log` for stage `stage`.
 fn built(cache: &Path, stage: &str) -> usize {
+    events(cache, "built", stage)
+}
+
+/// `cache.log` lines of `event` for stage `stage` (`reused` lines name the stage's folder).
+fn events(cache: &Path, event: &str, stage: &str) -> usize {
     let log = std::fs::read_to_string(cache.join("cache.log")).unwrap_or_default();
     log.lines()
-        .filter(|l| l.contains(" built ") && l.ends_with(&format!("stage={stage}")))
+        .filter(|l| {
+            l.contains(&format!(" {event} "))
+                && (l.ends_with(&format!("stage={stage}")) || l.ends_with(&format!("/{stage}")))
+        })
         .count()
 }
 
 const SHARED: [&str; 4] = [
     "--set",
-    "stages.random.budget=Episodes(300)",
+    "stages.random.budget=Episodes(3000)",
     "--set",
     "stages.dqn.budget=Episodes(5)",
 ];
@@ -384,7 +392,9 @@ fn two_local_runs_that_share_a_stage_build_it_once() {
     assert_eq!(built(&place.cache(), "dqn"), 1);
     let rows = |run: &str| csv_without_time(&place.path(run).join("random/episodes.csv"));
     assert_eq!(rows("a"), rows("b"));
-    assert_eq!(rows("a").len(), 300);
+    assert_eq!(rows("a").len(), 3000);
+    // The other run waited for the builder or found the stage stored: either way it reused it.
+    assert_eq!(events(&place.cache(), "reused", "random"), 1);
 }
 
 #[test]
@@ -559,6 +569,7 @@ fn slurm_tasks_that_share_a_stage_build_it_once() {
     // Both points have the `random` stage; the cache built it once, and built each `dqn`.
     assert_eq!(built(&place.cache(), "random"), 1);
     assert_eq!(built(&place.cache(), "dqn"), 2);
+    assert_eq!(events(&place.cache(), "reused", "random"), 1);
     let rows = |p: &str| csv_without_time(&dir.join(p).join("random/episodes.csv"));
     assert_eq!(rows("learning_rate=1e-3"), rows("learning_rate=5e-4"));
 }
