@@ -1,7 +1,10 @@
-//! `rlrt bench`: runs the benchmarks plugins register; prints one JSON line per result.
+//! `rlrt bench`: runs the benchmarks plugins register, and `nn` (the `rlrt-nn` layers against
+//! PyTorch), which is built in; prints one JSON line per result.
 
 use anyhow::{bail, Result};
 use clap::Args;
+use rlrt_core::registry::BenchEntry;
+use rlrt_core::BenchRecord;
 use std::process::ExitCode;
 
 /// Arguments of `rlrt bench`.
@@ -22,7 +25,8 @@ pub struct BenchArgs {
 /// `rlrt bench`.
 pub fn bench(args: BenchArgs) -> Result<ExitCode> {
     let registry = crate::play::registry_with_all_plugins();
-    let benches = &registry.benchmarks;
+    let nn = nn_benchmark();
+    let benches: Vec<&BenchEntry> = std::iter::once(&nn).chain(&registry.benchmarks).collect();
     if args.list {
         for b in benches {
             println!("{:<10} {} (plugin {})", b.name, b.about, b.plugin);
@@ -55,4 +59,26 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `nn` benchmark of `rlrt-nn` (thread count from `RLRT_THREADS`, default: every core).
+fn nn_benchmark() -> BenchEntry {
+    BenchEntry {
+        name: rlrt_nn::bench::GROUP,
+        about: "DQN and VAE train steps and batch-1 forward of rlrt-nn vs PyTorch",
+        plugin: "rlrt".into(),
+        run: Box::new(run_nn),
+    }
+}
+
+/// Runs the `nn` benchmark and returns its measurements as records.
+fn run_nn() -> Result<Vec<BenchRecord>> {
+    Ok(rlrt_nn::bench::run()?
+        .into_iter()
+        .map(|m| {
+            BenchRecord::new(rlrt_nn::bench::GROUP, &m.metric, m.value, m.unit)
+                .with_reference(m.reference)
+                .with_note(m.note)
+        })
+        .collect())
 }

@@ -62,7 +62,21 @@ fn check_threads_env() -> anyhow::Result<()> {
     }
 }
 
+/// Tells glibc's allocator to keep freed memory (mmap threshold 256 MiB, no trimming): training
+/// allocates and frees the same large buffers every step, and without this each of them would
+/// come back as fresh, page-faulting, kernel-zeroed pages. The setting is per process, so it
+/// covers the plugins this binary loads.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator tuning parameters; any value is valid.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}
+
 fn main() -> ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     progress::init_tracing();
     if let Err(e) = check_threads_env() {

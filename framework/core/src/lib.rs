@@ -24,7 +24,6 @@ pub mod plugin;
 pub mod registry;
 pub mod shaper;
 pub mod space;
-pub mod vec_env;
 pub mod wrappers;
 
 pub use abstraction::Abstraction;
@@ -40,7 +39,6 @@ pub use obs::{Action, Obs, ObsData};
 pub use registry::{Kind, Registrar, Registry};
 pub use shaper::{ShapeInput, Shaper};
 pub use space::{DType, Space};
-pub use vec_env::VecEnv;
 
 /// Errors cross the plugin boundary as `anyhow::Error`.
 pub type Error = anyhow::Error;

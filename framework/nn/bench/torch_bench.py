@@ -88,6 +88,7 @@ def main():
             loss = F.smooth_l1_loss(q, y)
             opt.zero_grad()
             loss.backward()
+            torch.nn.utils.clip_grad_norm_(online.parameters(), 10.0)
             opt.step()
             with torch.no_grad():
                 for pt, po in zip(target.parameters(), online.parameters()):

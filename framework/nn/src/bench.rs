@@ -1,21 +1,23 @@
 //! The `nn` benchmark: DQN train step (B = 128), DQN batch-1 forward, VAE train step (B = 128),
 //! and peak memory, each followed by the same workload in PyTorch when `python3` has `torch`
-//! (the script is `framework/nn/bench/torch_bench.py`, embedded here).
+//! (the script is `framework/nn/bench/torch_bench.py`, embedded here). `rlrt bench nn` runs it
+//! and prints each [`Measurement`] as a JSON line.
 //!
-//! Workloads: Nature CNN on `4 × 96 × 96` with 20 actions (online forward + backward on `s`,
-//! target forward on `s'`, Huber loss on the chosen actions, Adam, soft update τ = 0.01); the
-//! greedy action of one observation through an [`ActSnapshot`]; the World Models VAE with latent
-//! 128 on `3 × 64 × 64` (loss Σ(x̂ − x)² + KL, Adam).
+//! Workloads: [`DqnLearner::update`] — the function the `Dqn` agent calls for every learning
+//! step — with its default hyper-parameters on the Nature CNN (`4 × 96 × 96`, 20 actions): online
+//! forward + backward on `s`, target forward on `s'`, Huber loss on the chosen actions, gradient
+//! clipping at norm 10, Adam, soft update τ = 0.01; the agent's greedy action for one observation
+//! ([`QNetwork::q_values`] and [`argmax`]); the World Models VAE with latent 128 on
+//! `3 × 64 × 64` (loss Σ(x̂ − x)² + KL, Adam).
 
 use std::process::Command;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rlrt_core::bench::BenchRecord;
 
-use crate::dqn::{DqnBatch, DqnConfig, DqnLearner};
-use crate::nets::{standard_normal, ActSnapshot, QNetSpec, Vae};
+use crate::dqn::{DqnBatch, DqnLearner, UpdateConfig};
+use crate::nets::{argmax, standard_normal, QNetSpec, QNetwork, Vae};
 use crate::optim::{Adam, AdamConfig};
 use crate::threads;
 
@@ -23,6 +25,22 @@ use crate::threads;
 pub const GROUP: &str = "nn";
 
 const TORCH_SCRIPT: &str = include_str!("../bench/torch_bench.py");
+
+/// One measured quantity (`rlrt bench` prints it as `{"bench": "nn", "metric", "value", "unit",
+/// "reference", "ratio", "note"}`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// What was measured, e.g. `dqn_train_step_b128_ms`.
+    pub metric: String,
+    /// The measured value.
+    pub value: f64,
+    /// Unit of `value` and `reference`.
+    pub unit: &'static str,
+    /// The same workload in PyTorch, measured in the same run, when available.
+    pub reference: Option<f64>,
+    /// Threads, rounds, what was measured and what the reference was (or why there is none).
+    pub note: String,
+}
 
 /// How to run the benchmark.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,8 +67,8 @@ impl Default for BenchOptions {
     }
 }
 
-/// Runs the benchmark with the default options (2 threads).
-pub fn run() -> anyhow::Result<Vec<BenchRecord>> {
+/// Runs the benchmark with the default options.
+pub fn run() -> anyhow::Result<Vec<Measurement>> {
     run_with(&BenchOptions::default())
 }
 
@@ -126,7 +144,7 @@ fn dqn_batch(obs_len: usize, n: usize, n_actions: usize, rng: &mut ChaCha8Rng) -
         actions: (0..n).map(|_| rng.gen_range(0..n_actions)).collect(),
         rewards: (0..n).map(|_| rng.gen::<f32>()).collect(),
         next_obs: (0..n * obs_len).map(|_| rng.gen::<f32>()).collect(),
-        terminals: (0..n).map(|i| i % 5 == 0).collect(),
+        terminated: (0..n).map(|i| i % 5 == 0).collect(),
     }
 }
 
@@ -138,13 +156,9 @@ struct Measured {
 
 fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
     let spec = QNetSpec::nature_cnn(20);
-    let cfg = DqnConfig {
-        max_grad_norm: None,
-        ..DqnConfig::default()
-    };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let reset = reset_peak_rss();
-    let mut learner = DqnLearner::new(&spec, cfg, 0)?;
+    let mut learner = DqnLearner::new(&spec, UpdateConfig::default(), 0)?;
     let batch = dqn_batch(learner.online().obs_len(), 128, 20, &mut rng);
     let warmup = 3;
     let mut times = Vec::with_capacity(iters);
@@ -152,7 +166,7 @@ fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
         // The batch is copied outside the timed region (a replay buffer builds a fresh one).
         let b = batch.clone();
         let t = Instant::now();
-        learner.train_step(b)?;
+        learner.update(b)?;
         if i >= warmup {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
@@ -165,12 +179,11 @@ fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
 }
 
 fn bench_dqn_forward(iters: usize) -> anyhow::Result<Measured> {
-    let learner = DqnLearner::new(&QNetSpec::nature_cnn(20), DqnConfig::default(), 0)?;
-    let snap = ActSnapshot::new(learner.online());
+    let q = QNetwork::new(&QNetSpec::nature_cnn(20), 0)?;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let obs: Vec<f32> = (0..snap.obs_len()).map(|_| rng.gen()).collect();
+    let obs: Vec<f32> = (0..q.obs_len()).map(|_| rng.gen()).collect();
     let mut sink = 0;
-    let ms = median_ms(|| sink += snap.greedy(&obs), iters, 20);
+    let ms = median_ms(|| sink += argmax(&q.q_values(&obs)), iters, 20);
     std::hint::black_box(sink);
     Ok(Measured { ms, peak_mb: None })
 }
@@ -197,7 +210,7 @@ fn bench_vae_train(iters: usize) -> anyhow::Result<Measured> {
 }
 
 /// Runs every workload in Rust, each followed by PyTorch when available.
-pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
+pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
     threads::set_num_threads(opts.threads)?;
     let torch = if opts.torch {
         torch_version()
@@ -206,12 +219,22 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
     };
     let mut records = Vec::new();
     type Workload = fn(usize) -> anyhow::Result<Measured>;
-    let workloads: [(&str, Workload, usize); 3] = [
-        ("dqn_train_step_b128", bench_dqn_train, opts.iters),
-        ("dqn_forward_b1", bench_dqn_forward, opts.iters * 20),
-        ("vae_train_step_b128", bench_vae_train, opts.iters),
+    let workloads: [(&str, Workload, usize, &str); 3] = [
+        (
+            "dqn_train_step_b128",
+            bench_dqn_train,
+            opts.iters,
+            "DqnLearner::update, the Dqn agent's own learning step, default hyper-parameters; ",
+        ),
+        (
+            "dqn_forward_b1",
+            bench_dqn_forward,
+            opts.iters * 20,
+            "the Dqn agent's greedy action (QNetwork::q_values, argmax); ",
+        ),
+        ("vae_train_step_b128", bench_vae_train, opts.iters, ""),
     ];
-    for (name, workload, iters) in workloads {
+    for (name, workload, iters, what) in workloads {
         let mut rust: Option<Measured> = None;
         let mut reference: Result<((f64, f64), String), String> = Err(String::new());
         for _ in 0..opts.rounds.max(1) {
@@ -240,26 +263,27 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<BenchRecord>> {
         let rust = rust.expect("at least one round");
         let note = match &reference {
             Ok((_, v)) => format!(
-                "{} threads, best of {} round medians of {iters}; reference: PyTorch {v} CPU, same workload, run right after each round",
+                "{what}{} threads, best of {} round medians of {iters}; reference: PyTorch {v} CPU, same workload, run right after each round",
                 opts.threads, opts.rounds
             ),
-            Err(why) => format!("{} threads, best of {} round medians of {iters}; no reference: {why}", opts.threads, opts.rounds),
+            Err(why) => format!("{what}{} threads, best of {} round medians of {iters}; no reference: {why}", opts.threads, opts.rounds),
         };
         let ref_ms = reference.as_ref().ok().map(|((ms, _), _)| *ms);
-        records.push(
-            BenchRecord::new(GROUP, &format!("{name}_ms"), rust.ms, "ms")
-                .with_reference(ref_ms)
-                .with_note(note.clone()),
-        );
+        records.push(Measurement {
+            metric: format!("{name}_ms"),
+            value: rust.ms,
+            unit: "ms",
+            reference: ref_ms,
+            note: note.clone(),
+        });
         if let Some(peak) = rust.peak_mb {
-            let ref_peak = reference.as_ref().ok().map(|((_, mb), _)| *mb);
-            records.push(
-                BenchRecord::new(GROUP, &format!("{name}_peak_rss_mb"), peak, "MB")
-                    .with_reference(ref_peak)
-                    .with_note(format!(
-                        "peak resident memory of the process during the workload; {note}"
-                    )),
-            );
+            records.push(Measurement {
+                metric: format!("{name}_peak_rss_mb"),
+                value: peak,
+                unit: "MB",
+                reference: reference.as_ref().ok().map(|((_, mb), _)| *mb),
+                note: format!("peak resident memory of the process during the workload; {note}"),
+            });
         }
     }
     Ok(records)

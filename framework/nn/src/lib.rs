@@ -6,8 +6,8 @@
 //! - [`kernels`]: plain-buffer compute (patch rows, gemm, convolution, linear), no autograd.
 //! - [`layers`]: [`Conv2d`], [`ConvTranspose2d`], [`Linear`], [`Sequential`] as dfdx ops.
 //! - [`nets`]: [`QNetwork`] (Nature CNN or MLP) and [`Vae`] (World Models).
-//! - [`optim`]: [`Adam`], gradient-norm clipping; [`dqn`]: the DQN update; [`checkpoint`].
-//! - [`ActSnapshot`]: fast batch-1 greedy actions from a frozen copy of a Q-network.
+//! - [`optim`]: [`Adam`], gradient-norm clipping; [`dqn`]: the DQN update
+//!   ([`DqnLearner::update`]); [`checkpoint`].
 //! - [`bench`]: the `nn` benchmark (Rust and, when available, PyTorch).
 //!
 //! Parameters ([`Param`]) are plain buffers outside dfdx; a taped forward records a backward op
@@ -29,10 +29,10 @@ pub mod threads;
 
 pub use checkpoint::Tensors;
 pub use dfdx;
-pub use dqn::{DqnBatch, DqnConfig, DqnLearner, DqnStepStats};
+pub use dqn::{DqnBatch, DqnLearner, UpdateConfig, UpdateStats};
 pub use float::Float;
 pub use kernels::activation::Activation;
 pub use layers::{Conv2d, ConvTranspose2d, Layer, Linear, Sequential};
-pub use nets::{ActSnapshot, QNetSpec, QNetwork, Vae, VaeLoss};
+pub use nets::{argmax, QNetSpec, QNetwork, Vae, VaeLoss};
 pub use optim::{Adam, AdamConfig};
 pub use param::Param;

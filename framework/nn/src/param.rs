@@ -1,6 +1,6 @@
 //! A trainable tensor: its value and its accumulated gradient, as plain buffers.
 //!
-//! Values live behind an `Arc` so a dfdx backward closure (or an [`crate::ActSnapshot`]) can hold
+//! Values live behind an `Arc` so a dfdx backward closure can hold
 //! them without copying; the optimiser writes through `Arc::make_mut`, which copies only while
 //! such a holder is still alive.
 
@@ -104,18 +104,7 @@ impl<E: Float> Param<E> {
         self.grad.clone()
     }
 
-    /// A copy sharing the value, with an empty gradient buffer (for inference only).
-    pub(crate) fn frozen_copy(&self) -> Param<E> {
-        Param {
-            name: self.name.clone(),
-            shape: self.shape.clone(),
-            value: self.value.clone(),
-            grad: Arc::new(Mutex::new(Vec::new())),
-        }
-    }
-
-    /// Sets the gradient to zero (large gradients on all worker threads: the Nature CNN's
-    /// 6.7 MB took 0.6–1.1 ms on one).
+    /// Sets the gradient to zero (large gradients on all worker threads).
     pub fn zero_grad(&self) {
         let mut grad = self.grad();
         threads::map(grad.chunks_mut(ELEMENTWISE_CHUNK).collect(), |g| {

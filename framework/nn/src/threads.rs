@@ -3,10 +3,6 @@
 //! Every kernel divides its work into a fixed number of parts (the thread count), each writing a
 //! disjoint part of the output; partial sums (weight gradients) are added in part order. So results
 //! depend on the thread count only, never on thread timing.
-//!
-//! When the worker threads start, glibc's allocator is told to keep freed memory (mmap threshold
-//! 256 MiB, no trimming): training allocates and frees the same large buffers every step, and
-//! without this each of them would come back as fresh, page-faulting, kernel-zeroed pages.
 
 use std::ops::Range;
 use std::sync::{Arc, RwLock};
@@ -35,7 +31,6 @@ static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
 /// Sets the number of worker threads every kernel uses from now on (at least 1).
 pub fn set_num_threads(n: usize) -> anyhow::Result<()> {
-    keep_freed_memory();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n.max(1))
         .thread_name(|i| format!("rlrt-nn-{i}"))
@@ -53,7 +48,6 @@ fn pool() -> Arc<rayon::ThreadPool> {
     if let Some(p) = POOL.read().unwrap_or_else(|e| e.into_inner()).as_ref() {
         return p.clone();
     }
-    keep_freed_memory();
     let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
     guard
         .get_or_insert_with(|| {
@@ -118,17 +112,4 @@ pub(crate) fn split_mut<'a, E>(
         data = tail;
     }
     out
-}
-
-/// Raises glibc's mmap threshold and disables trimming, once per process (see the module docs).
-fn keep_freed_memory() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        #[cfg(all(target_os = "linux", target_env = "gnu"))]
-        // SAFETY: mallopt only changes allocator tuning parameters; any value is valid.
-        unsafe {
-            libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
-            libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
-        }
-    });
 }

@@ -4,7 +4,7 @@ mod common;
 
 use rand::Rng;
 use rlrt_nn::nets::standard_normal;
-use rlrt_nn::{ActSnapshot, AdamConfig, DqnBatch, DqnConfig, DqnLearner, QNetSpec, QNetwork, Vae};
+use rlrt_nn::{AdamConfig, DqnBatch, DqnLearner, QNetSpec, QNetwork, UpdateConfig, Vae};
 
 fn temp_path(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!(
@@ -39,7 +39,7 @@ fn random_batch(spec: &QNetSpec, n: usize, seed: u64) -> DqnBatch {
         actions: (0..n).map(|_| r.gen_range(0..q.n_actions())).collect(),
         rewards: (0..n).map(|_| r.gen_range(-1.0..1.0)).collect(),
         next_obs: (0..n * obs_len).map(|_| r.gen_range(0.0..1.0)).collect(),
-        terminals: (0..n).map(|i| i % 5 == 0).collect(),
+        terminated: (0..n).map(|i| i % 5 == 0).collect(),
     }
 }
 
@@ -98,37 +98,37 @@ fn nature_cnn_has_pytorch_names_shapes_and_init() {
 fn dqn_training_lowers_the_loss_cnn_and_mlp() {
     for spec in [small_cnn(), mlp()] {
         // γ = 0: the targets are the rewards, so the loss must fall steadily.
-        let cfg = DqnConfig {
+        let cfg = UpdateConfig {
             gamma: 0.0,
             adam: AdamConfig {
                 lr: 3e-3,
                 ..AdamConfig::default()
             },
-            ..DqnConfig::default()
+            ..UpdateConfig::default()
         };
         let mut learner = DqnLearner::new(&spec, cfg, 1).unwrap();
         let batch = random_batch(&spec, 32, 2);
-        let first = learner.train_step(batch.clone()).unwrap().loss;
+        let first = learner.update(batch.clone()).unwrap().loss;
         let mut last = first;
         for _ in 0..100 {
-            last = learner.train_step(batch.clone()).unwrap().loss;
+            last = learner.update(batch.clone()).unwrap().loss;
         }
         assert!(last < 0.25 * first, "{spec:?}: loss {first} -> {last}");
-        assert_eq!(learner.steps(), 101);
+        assert_eq!(learner.updates(), 101);
     }
 }
 
 #[test]
 fn double_dqn_and_bootstrapping_train() {
-    let cfg = DqnConfig {
+    let cfg = UpdateConfig {
         double_dqn: true,
         tau: 0.5,
-        ..DqnConfig::default()
+        ..UpdateConfig::default()
     };
     let mut learner = DqnLearner::new(&mlp(), cfg, 3).unwrap();
     let batch = random_batch(&mlp(), 16, 4);
     let stats: Vec<_> = (0..5)
-        .map(|_| learner.train_step(batch.clone()).unwrap())
+        .map(|_| learner.update(batch.clone()).unwrap())
         .collect();
     assert!(stats
         .iter()
@@ -143,26 +143,26 @@ fn double_dqn_and_bootstrapping_train() {
 #[test]
 fn training_is_deterministic_and_resumes_bit_for_bit() {
     for spec in [small_cnn(), mlp()] {
-        let cfg = DqnConfig::default();
+        let cfg = UpdateConfig::default();
         let batches: Vec<DqnBatch> = (0..5).map(|i| random_batch(&spec, 16, 10 + i)).collect();
         let mut a = DqnLearner::new(&spec, cfg, 5).unwrap();
         for b in &batches[..3] {
-            a.train_step(b.clone()).unwrap();
+            a.update(b.clone()).unwrap();
         }
         let path = temp_path(&format!("resume-{}", spec.n_actions()));
         a.save(&path).unwrap();
         let stats_a: Vec<_> = batches[3..]
             .iter()
-            .map(|b| a.train_step(b.clone()).unwrap())
+            .map(|b| a.update(b.clone()).unwrap())
             .collect();
 
         let mut b = DqnLearner::new(&spec, cfg, 99).unwrap();
         b.load(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
-        assert_eq!(b.steps(), 3);
+        assert_eq!(b.updates(), 3);
         let stats_b: Vec<_> = batches[3..]
             .iter()
-            .map(|x| b.train_step(x.clone()).unwrap())
+            .map(|x| b.update(x.clone()).unwrap())
             .collect();
         assert_eq!(stats_a, stats_b);
         assert_eq!(bits(a.online()), bits(b.online()));
@@ -171,7 +171,7 @@ fn training_is_deterministic_and_resumes_bit_for_bit() {
         // Same seed, same batches, fresh run: the same bits (no dependence on thread timing).
         let mut c = DqnLearner::new(&spec, cfg, 5).unwrap();
         for x in &batches {
-            c.train_step(x.clone()).unwrap();
+            c.update(x.clone()).unwrap();
         }
         assert_eq!(bits(a.online()), bits(c.online()));
     }
@@ -195,30 +195,6 @@ fn qnetwork_save_load_round_trip_gives_identical_outputs() {
     q.save_safetensors(&path).unwrap();
     assert!(other.load_safetensors(&path).is_err());
     std::fs::remove_file(&path).unwrap();
-}
-
-#[test]
-fn act_snapshot_is_greedy_and_frozen_until_refreshed() {
-    let mut learner = DqnLearner::new(&small_cnn(), DqnConfig::default(), 13).unwrap();
-    let mut snap: ActSnapshot = learner.snapshot();
-    let obs: Vec<f32> = (0..learner.online().obs_len())
-        .map(|i| (i % 7) as f32 / 7.0)
-        .collect();
-    let q = learner.online().q_values(&obs);
-    assert_eq!(snap.q_values(&obs), q);
-    let best = (0..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b });
-    assert_eq!(snap.greedy(&obs), best);
-    learner
-        .train_step(random_batch(&small_cnn(), 8, 14))
-        .unwrap();
-    assert_eq!(
-        snap.q_values(&obs),
-        q,
-        "the snapshot must not see the update"
-    );
-    snap.refresh(learner.online());
-    assert_eq!(snap.q_values(&obs), learner.online().q_values(&obs));
-    assert_ne!(snap.q_values(&obs), q);
 }
 
 #[test]

@@ -1,8 +1,7 @@
 //! The scenario configuration of the CarRacing environment.
 
 use crate::actions::ActionSet;
-use crate::env::CarRacing;
-use rlrt_core::{BuildContext, Env, EnvConfig, Validate};
+use rlrt_core::Validate;
 use serde::{Deserialize, Serialize};
 
 /// Episode rules (`variant:` in a scenario).
@@ -72,9 +71,8 @@ impl Default for CarRacingConfig {
     }
 }
 
-impl CarRacingConfig {
-    /// Checks the values.
-    pub fn check(&self) -> Result<(), String> {
+impl Validate for CarRacingConfig {
+    fn validate(&self) -> Result<(), String> {
         if !(1..=8).contains(&self.supersample) {
             return Err(format!(
                 "supersample must be in 1..=8, got {}",
@@ -102,17 +100,5 @@ impl CarRacingConfig {
             return Err("max_episode_steps must be at least 1 (or None for no limit)".into());
         }
         Ok(())
-    }
-}
-
-impl Validate for CarRacingConfig {
-    fn validate(&self) -> Result<(), String> {
-        self.check()
-    }
-}
-
-impl EnvConfig for CarRacingConfig {
-    fn build(&self, ctx: &BuildContext<'_>) -> rlrt_core::Result<Box<dyn Env>> {
-        Ok(Box::new(CarRacing::with_seed(self.clone(), ctx.seed)?))
     }
 }

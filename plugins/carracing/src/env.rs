@@ -13,7 +13,7 @@ use crate::render::{car_polygons, draw, Indicators, Scene, Scratch, WorldPoly};
 use crate::rng::NumpyRng;
 use crate::skid::SkidMarks;
 use crate::track::{PolyKind, Track, Vec2, PLAYFIELD};
-use rlrt_core::{Action, Env, Info, Obs, Space, Step};
+use rlrt_core::{Action, BuildContext, Env, EnvConfig, Info, Obs, Space, Step, Validate};
 
 /// Seconds per step.
 pub const DT: f64 = 1.0 / 50.0;
@@ -111,7 +111,7 @@ impl CarRacing {
     /// A new environment whose `reset(None)` continues the stream of `seed` (as if the first
     /// reset had been `reset(Some(seed))`). Fails on invalid config values.
     pub fn with_seed(config: CarRacingConfig, seed: u64) -> anyhow::Result<CarRacing> {
-        config.check().map_err(anyhow::Error::msg)?;
+        config.validate().map_err(anyhow::Error::msg)?;
         // A placeholder episode from a throwaway stream, so that the env's own stream is
         // untouched until the first reset.
         let track = Track::generate(&mut NumpyRng::new(0));
@@ -515,5 +515,11 @@ impl Env for CarRacing {
 
     fn render(&mut self) -> rlrt_core::Result<Option<Obs>> {
         Ok(Some(self.human_frame()))
+    }
+}
+
+impl EnvConfig for CarRacingConfig {
+    fn build(&self, ctx: &BuildContext<'_>) -> rlrt_core::Result<Box<dyn Env>> {
+        Ok(Box::new(CarRacing::with_seed(self.clone(), ctx.seed)?))
     }
 }

@@ -4,7 +4,8 @@
 //! 1. the first `warmup_steps` actions are uniform; after them ε falls linearly from
 //!    `epsilon_start` to `epsilon_end` over `epsilon_decay_steps`;
 //! 2. every transition goes into the replay buffer (its newest frame only, with the shaped reward);
-//! 3. after the warm-up, every `train_freq` env steps, [`DqnAgent::update`] runs one learning step.
+//! 3. after the warm-up, every `train_freq` env steps, [`DqnAgent::update`] samples a batch and
+//!    runs one learning step, [`DqnLearner::update`] (TD targets, Huber loss, Adam, target update).
 //!
 //! Everything random comes from one ChaCha8 stream seeded by the stage seed (network
 //! initialisation uses a seed drawn from it first), and the numeric kernels are deterministic for a
@@ -19,9 +20,8 @@ use rlrt_core::metrics::{Cell, MetricsTable};
 use rlrt_core::prelude::*;
 use rlrt_core::{anyhow, DType, Metrics, ObsData};
 use rlrt_nn::checkpoint::Tensors;
-use rlrt_nn::dfdx::prelude::{huber_loss, AsArray, Backward, Cpu, SelectTo, TensorFromVec};
-use rlrt_nn::nets::{QNetSpec, QNetwork};
-use rlrt_nn::optim::{clip_grad_norm, grad_norm, Adam, AdamConfig};
+use rlrt_nn::nets::{argmax, QNetSpec, QNetwork};
+use rlrt_nn::{DqnLearner, UpdateStats};
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -35,17 +35,6 @@ pub const LEARN_COLUMNS: [&str; 6] = [
     "epsilon",
 ];
 
-/// What one learning step measured.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateStats {
-    /// The Huber loss of the batch (before the step).
-    pub loss: f64,
-    /// Mean `Q(s, a)` of the batch's actions (before the step).
-    pub mean_q: f64,
-    /// Global gradient L2 norm before clipping.
-    pub grad_norm: f64,
-}
-
 /// Sums of [`UpdateStats`] since the last `learn.csv` row.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 struct Window {
@@ -58,12 +47,9 @@ struct Window {
 /// The DQN agent.
 pub struct DqnAgent {
     cfg: DqnConfig,
-    online: QNetwork,
-    target: QNetwork,
-    adam: Adam,
+    learner: DqnLearner,
     replay: ReplayBuffer,
     rng: ChaCha8Rng,
-    dev: Cpu,
     obs_shape: Vec<usize>,
     obs_dtype: DType,
     n_actions: usize,
@@ -72,7 +58,6 @@ pub struct DqnAgent {
     /// Whether `stack` was confirmed by a first episode.
     stack_checked: bool,
     env_steps: u64,
-    updates: u64,
     /// A transition arrived since the last `learn()`.
     pending: bool,
     window: Window,
@@ -113,8 +98,7 @@ impl DqnAgent {
         };
         let spec = q_net_spec(&cfg, obs_dtype, &obs_shape, n_actions)?;
         let mut seeder = ChaCha8Rng::seed_from_u64(ctx.build.seed);
-        let online = QNetwork::new(&spec, seeder.gen())?;
-        let target = online.clone();
+        let learner = DqnLearner::new(&spec, cfg.update_config(), seeder.gen())?;
         let rng = ChaCha8Rng::seed_from_u64(seeder.gen());
         let stack = if cfg.dedup_frames && obs_shape.len() >= 2 && obs_shape[0] >= 2 {
             obs_shape[0]
@@ -130,25 +114,16 @@ impl DqnAgent {
             frames_per_obs = stack,
             "Dqn agent created; replay buffer memory when full",
         );
-        let adam = Adam::new(AdamConfig {
-            lr: cfg.learning_rate as f32,
-            eps: cfg.adam_eps as f32,
-            ..AdamConfig::default()
-        });
         Ok(DqnAgent {
-            online,
-            target,
-            adam,
+            learner,
             replay,
             rng,
-            dev: Cpu::default(),
             obs_shape,
             obs_dtype,
             n_actions,
             stack,
             stack_checked: false,
             env_steps: 0,
-            updates: 0,
             pending: false,
             window: Window::default(),
             learn_csv: None,
@@ -171,12 +146,12 @@ impl DqnAgent {
 
     /// The online Q-network.
     pub fn online(&self) -> &QNetwork {
-        &self.online
+        self.learner.online()
     }
 
     /// The target Q-network.
     pub fn target(&self) -> &QNetwork {
-        &self.target
+        self.learner.target()
     }
 
     /// Env steps observed so far.
@@ -186,7 +161,7 @@ impl DqnAgent {
 
     /// Learning steps run so far.
     pub fn updates(&self) -> u64 {
-        self.updates
+        self.learner.updates()
     }
 
     /// The exploration rate of the next `Explore` action (1 during the warm-up).
@@ -221,74 +196,13 @@ impl DqnAgent {
     /// its current weights (no copy).
     fn greedy(&mut self, obs: &Obs) -> usize {
         write_input(obs, &mut self.scratch);
-        argmax(&self.online.q_values(&self.scratch))
+        argmax(&self.learner.online().q_values(&self.scratch))
     }
 
-    /// One learning step, CleanRL style: sample a batch, compute TD targets with the target
-    /// network, take one Adam step on the Huber loss of `Q(s, a)`, then move the target network
-    /// towards the online one.
+    /// One learning step: a uniformly sampled batch through [`DqnLearner::update`].
     pub fn update(&mut self) -> Result<UpdateStats> {
-        let c = &self.cfg;
-        let (n, a) = (c.batch_size, self.n_actions);
-        let batch = self.replay.sample(n, &mut self.rng);
-
-        // Q(s, ·) on the online network's tape, and beside it (sharing the worker threads) the
-        // values on s' without gradient: Q_target(s', ·), and Q_online(s', ·) for double DQN.
-        self.online.zero_grad();
-        let (online, target, next_obs) = (&self.online, &self.target, &batch.next_obs);
-        let (q, (q_next_target, q_next_online)) =
-            online.net().forward_data_alongside(batch.obs, || {
-                let q_next_online = c.double_dqn.then(|| online.q_values(next_obs));
-                (target.q_values(next_obs), q_next_online)
-            });
-        let q_next_select = q_next_online.as_ref().unwrap_or(&q_next_target);
-
-        // TD targets, no gradient: y = r + γ · (1 − terminated) · Q_target(s', a*), where
-        // a* = argmax_a Q_target(s', a), or argmax_a Q_online(s', a) for double DQN.
-        // A truncated transition is not terminal: it bootstraps.
-        let gamma = c.gamma as f32;
-        let targets: Vec<f32> = (0..n)
-            .map(|i| {
-                let row = i * a..(i + 1) * a;
-                let best = argmax(&q_next_select[row.clone()]);
-                let bootstrap = if batch.terminated[i] {
-                    0.0
-                } else {
-                    q_next_target[row][best]
-                };
-                batch.rewards[i] + gamma * bootstrap
-            })
-            .collect();
-
-        // Huber loss between Q(s, a) of the actions taken and the targets; backward fills the
-        // online network's gradients.
-        let q_taken = q.select(self.dev.tensor_from_vec(batch.actions, (n,)));
-        let mean_q = q_taken.as_vec().iter().map(|&v| v as f64).sum::<f64>() / n as f64;
-        let loss = huber_loss(
-            q_taken,
-            self.dev.tensor_from_vec(targets, (n,)),
-            c.huber_delta,
-        );
-        let loss_value = loss.array() as f64;
-        let _ = loss.backward();
-
-        // Clip the gradient norm, take an Adam step.
-        let norm = match c.max_grad_norm {
-            Some(max) => clip_grad_norm(&self.online.params(), max as f32),
-            None => grad_norm(&self.online.params()),
-        };
-        self.adam.step(&mut self.online.params_mut());
-
-        // Soft target update: θ' ← (1 − τ)·θ' + τ·θ.
-        self.updates += 1;
-        if self.updates.is_multiple_of(c.target_update_every) {
-            self.target.soft_update(&self.online, c.tau as f32);
-        }
-        Ok(UpdateStats {
-            loss: loss_value,
-            mean_q,
-            grad_norm: norm as f64,
-        })
+        let batch = self.replay.sample(self.cfg.batch_size, &mut self.rng);
+        self.learner.update(batch)
     }
 
     /// Adds one update to the `learn.csv` window and writes a row when the window is full.
@@ -303,7 +217,7 @@ impl DqnAgent {
         }
         let k = w.count as f64;
         let row = [
-            Cell::from(self.updates),
+            Cell::from(self.learner.updates()),
             Cell::from(self.env_steps),
             Cell::from(w.loss / k),
             Cell::from(w.mean_q / k),
@@ -431,12 +345,12 @@ impl Agent for DqnAgent {
         Metrics::from([
             ("epsilon".to_string(), self.epsilon()),
             ("replay_size".to_string(), self.replay.len() as f64),
-            ("updates".to_string(), self.updates as f64),
+            ("updates".to_string(), self.updates() as f64),
         ])
     }
 
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
-        let mut input = Vec::with_capacity(batch.len() * self.online.obs_len());
+        let mut input = Vec::with_capacity(batch.len() * self.online().obs_len());
         let mut one = Vec::new();
         for obs in batch {
             self.check_obs(obs)?;
@@ -447,8 +361,8 @@ impl Agent for DqnAgent {
             return Ok(Some(Vec::new()));
         }
         let q = match self.cfg.values_from {
-            ValueNetwork::Online => self.online.q_values(&input),
-            ValueNetwork::Target => self.target.q_values(&input),
+            ValueNetwork::Online => self.online().q_values(&input),
+            ValueNetwork::Target => self.target().q_values(&input),
         };
         Ok(Some(
             q.chunks_exact(self.n_actions)
@@ -459,12 +373,7 @@ impl Agent for DqnAgent {
 
     fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir)?;
-        let mut tensors = Tensors::new();
-        self.online.to_tensors("online.", &mut tensors);
-        self.target.to_tensors("target.", &mut tensors);
-        self.adam
-            .to_tensors("adam", &self.online.params(), &mut tensors);
-        tensors.save(dir.join("networks.safetensors"))?;
+        self.learner.save(dir.join("networks.safetensors"))?;
 
         let mut w = BufWriter::new(std::fs::File::create(dir.join("replay.bin"))?);
         self.replay.write_to(&mut w)?;
@@ -473,7 +382,7 @@ impl Agent for DqnAgent {
         let state = SavedState {
             config: self.cfg.clone(),
             env_steps: self.env_steps,
-            updates: self.updates,
+            updates: self.updates(),
             pending: self.pending,
             stack: self.stack,
             stack_checked: self.stack_checked,
@@ -504,22 +413,25 @@ impl Agent for DqnAgent {
             "the checkpoint in {} was written by a Dqn with a different configuration",
             dir.display()
         );
-        let tensors = Tensors::load(dir.join("networks.safetensors"))?;
-        self.online.load_tensors("online.", &tensors)?;
-        self.target.load_tensors("target.", &tensors)?;
-        self.adam
-            .load_tensors("adam", &self.online.params(), &tensors)?;
+        let networks = dir.join("networks.safetensors");
+        self.learner.load_tensors(&Tensors::load(&networks)?)?;
+        anyhow::ensure!(
+            self.learner.updates() == state.updates,
+            "{} holds {} updates, state.json {}: the checkpoint is inconsistent",
+            networks.display(),
+            self.learner.updates(),
+            state.updates
+        );
         let path = dir.join("replay.bin");
         let file = std::fs::File::open(&path)
             .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         self.replay = ReplayBuffer::read_from(&mut BufReader::new(file))?;
         anyhow::ensure!(
-            self.replay.obs_len() == self.online.obs_len() && self.replay.stack() == state.stack,
+            self.replay.obs_len() == self.online().obs_len() && self.replay.stack() == state.stack,
             "{} does not match the agent's observations",
             path.display()
         );
         self.env_steps = state.env_steps;
-        self.updates = state.updates;
         self.pending = state.pending;
         self.stack = state.stack;
         self.stack_checked = state.stack_checked;
@@ -582,15 +494,4 @@ fn write_input(obs: &Obs, out: &mut Vec<f32>) {
         ObsData::U8(v) => out.extend(v.iter().map(|&b| b as f32 * (1.0 / 255.0))),
         ObsData::F32(v) => out.extend_from_slice(v),
     }
-}
-
-/// Index of the largest value (first among ties).
-fn argmax(values: &[f32]) -> usize {
-    let mut best = 0;
-    for (i, &v) in values.iter().enumerate() {
-        if v > values[best] {
-            best = i;
-        }
-    }
-    best
 }

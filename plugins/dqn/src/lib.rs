@@ -6,8 +6,9 @@
 //!
 //! - [`DqnConfig`]: every hyper-parameter, its default (the paper's where it gives one) and its
 //!   validation.
-//! - [`agent::DqnAgent`]: acting, observing, the update rule ([`agent::DqnAgent::update`], all of it
-//!   in one function), save and load.
+//! - [`agent::DqnAgent`]: acting, observing, learning ([`agent::DqnAgent::update`] samples a batch
+//!   and hands it to [`rlrt_nn::DqnLearner::update`], the whole update rule in one function), save
+//!   and load.
 //! - [`replay::ReplayBuffer`]: frame-deduplicated replay.
 //!
 //! The Q-network is picked by the observation space: byte observations `[k, H, W]` (stacked
@@ -21,6 +22,7 @@ pub mod bench;
 pub mod replay;
 
 use rlrt_core::prelude::*;
+use rlrt_nn::{AdamConfig, UpdateConfig};
 
 pub use agent::DqnAgent;
 pub use replay::ReplayBuffer;
@@ -114,6 +116,25 @@ impl Default for DqnConfig {
     }
 }
 
+impl DqnConfig {
+    /// The hyper-parameters of one learning step, for [`rlrt_nn::DqnLearner`].
+    pub fn update_config(&self) -> UpdateConfig {
+        UpdateConfig {
+            gamma: self.gamma as f32,
+            tau: self.tau as f32,
+            target_update_every: self.target_update_every,
+            huber_delta: self.huber_delta as f32,
+            max_grad_norm: self.max_grad_norm.map(|m| m as f32),
+            double_dqn: self.double_dqn,
+            adam: AdamConfig {
+                lr: self.learning_rate as f32,
+                eps: self.adam_eps as f32,
+                ..AdamConfig::default()
+            },
+        }
+    }
+}
+
 impl Validate for DqnConfig {
     fn validate(&self) -> Result<(), String> {
         let positive = |name: &str, v: f64| {
@@ -194,12 +215,41 @@ pub fn register(r: &mut Registrar<'_>) {
         "DQN learning steps/s, action latency and replay bytes on 4x96x96 pixel stacks",
         bench::run,
     );
-    // The network layers this agent is built on (framework/nn), against PyTorch when installed.
-    r.benchmark(
-        "nn",
-        "DQN and VAE train steps and batch-1 forward of rlrt-nn vs PyTorch (2 threads)",
-        rlrt_nn::bench::run,
-    );
 }
 
 rlrt_core::export_plugin!(register);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_update_is_the_learners_default() {
+        assert_eq!(
+            DqnConfig::default().update_config(),
+            UpdateConfig::default()
+        );
+    }
+
+    #[test]
+    fn update_config_carries_every_update_hyper_parameter() {
+        let cfg = DqnConfig {
+            learning_rate: 1e-3,
+            adam_eps: 1e-6,
+            gamma: 0.5,
+            tau: 0.25,
+            target_update_every: 7,
+            max_grad_norm: None,
+            double_dqn: true,
+            huber_delta: 2.0,
+            ..DqnConfig::default()
+        };
+        let u = cfg.update_config();
+        assert_eq!(
+            (u.gamma, u.tau, u.target_update_every, u.huber_delta),
+            (0.5, 0.25, 7, 2.0)
+        );
+        assert_eq!((u.max_grad_norm, u.double_dqn), (None, true));
+        assert_eq!((u.adam.lr, u.adam.eps), (1e-3, 1e-6));
+    }
+}

@@ -94,20 +94,9 @@ impl<'a> Frame<'a> {
     }
 }
 
-/// A sampled mini-batch, observations already as network input (bytes scaled by `1/255`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Batch {
-    /// `n × obs_len` stacked observations, row-major.
-    pub obs: Vec<f32>,
-    /// The actions taken.
-    pub actions: Vec<usize>,
-    /// The rewards to learn from (the shaped rewards).
-    pub rewards: Vec<f32>,
-    /// `n × obs_len` stacked next observations.
-    pub next_obs: Vec<f32>,
-    /// Whether each `next_obs` is terminal (no bootstrapping).
-    pub terminated: Vec<bool>,
-}
+/// A sampled mini-batch, observations already as network input (bytes scaled by `1/255`): the
+/// learner's batch type.
+pub use rlrt_nn::DqnBatch as Batch;
 
 /// One stored transition, rebuilt as the agent saw it (for inspection and tests).
 #[derive(Debug, Clone, PartialEq)]

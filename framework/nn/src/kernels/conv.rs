@@ -25,8 +25,8 @@ use crate::float::Float;
 use crate::threads;
 
 /// Least number of patch rows one thread multiplies at a time: from about 256 rows on, the
-/// products ran at full speed on every layer of the Nature CNN and the VAE, and a chunk of that
-/// size stays in L2 (`examples/gemm_t.rs`).
+/// products run at full speed on every layer of the Nature CNN and the VAE, and a chunk of that
+/// size stays in L2.
 pub const CHUNK_ROWS: usize = 256;
 
 /// `acc += part`, element-wise.
@@ -36,8 +36,8 @@ pub(super) fn add_into<E: Float>(acc: &mut [E], part: &[E]) {
 
 /// Layers with fewer output positions than this per image multiply the weight as it lies
 /// instead of rearranging it: their weight is large next to their work (the VAE's first decoder
-/// layer, 3.3 M weights for one position per image, spent more time transposing its weight than
-/// multiplying; `examples/layer_times.rs`).
+/// layer has 3.3 M weights for one position per image; the book's performance chapter has the
+/// measurement).
 pub const MANY_POSITIONS: usize = 16;
 
 /// The weight `w` (`O × kp`, PyTorch order) with its columns in patch order (`W'`): `w` itself
@@ -65,13 +65,6 @@ fn add_patch_ordered_rows<E: Float>(rows: &[E], order: &[usize], dw: &mut [E]) {
             dst[col] += *v;
         }
     }
-}
-
-/// The weight of a convolution over images in `x_layout` as [`conv2d_forward_prepared`] takes it
-/// (`W'ᵀ`, `patch_len × O`): preparing it once saves that work on every call when the weight is
-/// fixed (acting).
-pub fn conv2d_prepare_weight<E: Float>(g: &ConvGeometry, x_layout: ImageLayout, w: &[E]) -> Vec<E> {
-    transposed_patch_weight(g, &PatchSource::new(g, x_layout), w)
 }
 
 /// `W'ᵀ` (`patch_len × O`) for patches from `source`.
@@ -113,23 +106,6 @@ pub fn conv2d_forward<E: Float>(
         )
     };
     forward_rows(g, &source, x, (&wt, wt_layout), b, act, y, y_layout);
-}
-
-/// [`conv2d_forward`] with the weight from [`conv2d_prepare_weight`].
-#[allow(clippy::too_many_arguments)]
-pub fn conv2d_forward_prepared<E: Float>(
-    g: &ConvGeometry,
-    x: &[E],
-    x_layout: ImageLayout,
-    wt: &[E],
-    b: &[E],
-    act: Activation,
-    y: &mut [E],
-    y_layout: ImageLayout,
-) {
-    let source = PatchSource::new(g, x_layout);
-    let wt_layout = Layout::row_major(b.len());
-    forward_rows(g, &source, x, (wt, wt_layout), b, act, y, y_layout)
 }
 
 /// The forward pass on the patch rows of `x` (cut by `source`): `out = patches · W'ᵀ`, with `W'ᵀ` (`kp × O`) given

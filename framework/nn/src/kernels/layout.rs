@@ -4,8 +4,7 @@
 //! convolutions of a [`crate::Sequential`], activations stay channels-last instead: a patch of a
 //! channels-last image is `kernel` runs of `kernel · channels` contiguous values (one per kernel
 //! row), where channels-first gives `channels · kernel` runs of only `kernel` values, and the
-//! products of a channels-last convolution are also the faster orientation for the `gemm` crate
-//! (`examples/gemm_t.rs`).
+//! products of a channels-last convolution are also the faster orientation for the `gemm` crate.
 
 use crate::float::Float;
 use crate::threads;

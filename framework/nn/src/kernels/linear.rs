@@ -11,7 +11,7 @@ use crate::float::Float;
 use crate::threads;
 
 /// Weights of at least this many elements (and no more outputs than inputs) are multiplied
-/// between two transpositions, the faster orientation for them (`examples/fc_orient.rs`).
+/// between two transpositions, the faster orientation for them.
 const TRANSPOSED_FROM: usize = 1 << 20;
 
 /// Batches up to this size are computed by splitting output features over the threads.
@@ -76,8 +76,7 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
             );
         } else {
             // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows), all three row-major: with the
-            // two transpositions this ran 1.8× faster than the product on `xp` and `yp` as they
-            // lie (`examples/fc_orient.rs`, fc1 of the Nature CNN).
+            // two transpositions the faster product for a large weight (fc1 of the Nature CNN).
             let mut xt = vec![E::ZERO; rows * inp];
             transpose(xp, rows, inp, &mut xt);
             let mut yt = vec![E::ZERO; out * rows];

@@ -6,8 +6,7 @@
 //! over that image, laid out channels-last. The patches are the same numbers in another order,
 //! but a patch row becomes `k/s` runs of `k·C·s` contiguous values instead of `C·k` runs of `k`
 //! — the Nature CNN's first layer (8 × 8 at stride 4 on 4 channels) goes from 32 runs of 8 to 2
-//! runs of 128, and its forward pass (B = 128, 2 threads) from 9.4 to 7.3 ms, the median of
-//! eight alternating runs of `examples/layer_times.rs`.
+//! runs of 128 (its timing is in the book's performance chapter).
 
 use std::ops::Range;
 

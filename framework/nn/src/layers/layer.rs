@@ -6,9 +6,7 @@ use rand::Rng;
 
 use crate::float::Float;
 use crate::kernels::activation::Activation;
-use crate::kernels::conv::{
-    conv2d_backward, conv2d_forward, conv2d_forward_prepared, conv2d_prepare_weight, MANY_POSITIONS,
-};
+use crate::kernels::conv::{conv2d_backward, conv2d_forward, MANY_POSITIONS};
 use crate::kernels::conv_transpose::{conv_transpose2d_backward, conv_transpose2d_forward};
 use crate::kernels::geometry::ConvGeometry;
 use crate::kernels::layout::ImageLayout;
@@ -101,31 +99,26 @@ impl Operation {
         w[1..].iter().product()
     }
 
-    /// `y = act(op(x))` for `n` samples with the given weight (or the same prepared for the
-    /// kernel, see [`Operation::prepare_weight`]) and bias; images of a convolution in the given
-    /// (input, output) layouts (a `Linear` ignores them).
+    /// `y = act(op(x))` for `n` samples with the given weight and bias; images of a convolution
+    /// in the given (input, output) layouts (a `Linear` ignores them).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward<E: Float>(
         &self,
         act: Activation,
         (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
-        prepared: Option<&[E]>,
         b: &[E],
         x: &[E],
         y: &mut [E],
     ) {
-        match (*self, prepared) {
-            (Operation::Conv2d { geometry, .. }, Some(wt)) => {
-                conv2d_forward_prepared(&geometry, x, x_layout, wt, b, act, y, y_layout)
-            }
-            (Operation::Conv2d { geometry, .. }, None) => {
+        match *self {
+            Operation::Conv2d { geometry, .. } => {
                 conv2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
             }
-            (Operation::ConvTranspose2d { geometry, .. }, _) => {
+            Operation::ConvTranspose2d { geometry, .. } => {
                 conv_transpose2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
             }
-            (Operation::Linear { .. }, _) => linear_forward(x, w, b, act, y),
+            Operation::Linear { .. } => linear_forward(x, w, b, act, y),
         }
     }
 
@@ -144,19 +137,6 @@ impl Operation {
             Operation::Conv2d { .. } => true,
             Operation::ConvTranspose2d { geometry, .. } => geometry.positions() >= MANY_POSITIONS,
             Operation::Linear { .. } => false,
-        }
-    }
-
-    /// The weight rearranged once for [`Operation::forward`], for operations whose kernel
-    /// rearranges it on every call (`Conv2d`); `None` for the others.
-    fn prepare_weight<E: Float>(&self, x_layout: ImageLayout, w: &[E]) -> Option<Vec<E>> {
-        match *self {
-            // With few positions the kernel uses the weight as it lies (`MANY_POSITIONS`): the
-            // same products, so a frozen copy computes exactly what its source does.
-            Operation::Conv2d { geometry, .. } if geometry.positions() >= MANY_POSITIONS => {
-                Some(conv2d_prepare_weight(&geometry, x_layout, w))
-            }
-            _ => None,
         }
     }
 
@@ -194,8 +174,6 @@ pub struct Layer<E> {
     /// Layouts of the input and output images: channels-first, except between two convolutions
     /// of a [`crate::Sequential`] (see [`crate::kernels::layout`]).
     layouts: (ImageLayout, ImageLayout),
-    /// The weight as the kernel takes it, in frozen copies only (their weight never changes).
-    prepared: Option<Arc<Vec<E>>>,
 }
 
 impl<E: Float> Layer<E> {
@@ -212,7 +190,6 @@ impl<E: Float> Layer<E> {
             weight,
             bias,
             layouts: Default::default(),
-            prepared: None,
         }
     }
 
@@ -243,23 +220,7 @@ impl<E: Float> Layer<E> {
 
     /// Mutable `weight` and `bias`.
     pub fn params_mut(&mut self) -> [&mut Param<E>; 2] {
-        self.prepared = None;
         [&mut self.weight, &mut self.bias]
-    }
-
-    /// A copy sharing the weights, without gradient buffers (for inference only).
-    pub(crate) fn frozen_copy(&self) -> Layer<E> {
-        Layer {
-            op: self.op,
-            act: self.act,
-            weight: self.weight.frozen_copy(),
-            bias: self.bias.frozen_copy(),
-            layouts: self.layouts,
-            prepared: self
-                .op
-                .prepare_weight(self.layouts.0, self.weight.value())
-                .map(Arc::new),
-        }
     }
 
     /// Sets the layouts of the input and output images (only convolutions take channels-last).
@@ -269,7 +230,6 @@ impl<E: Float> Layer<E> {
             "only convolutions take channels-last images"
         );
         self.layouts = layouts;
-        self.prepared = None;
     }
 
     /// The layouts of the input and output images.
@@ -296,7 +256,6 @@ impl<E: Float> Layer<E> {
             self.act,
             self.layouts,
             self.weight.value(),
-            self.prepared.as_deref().map(|w| w.as_slice()),
             self.bias.value(),
             x,
             &mut y,

@@ -84,13 +84,6 @@ impl<E: Float> Sequential<E> {
         self.params().iter().for_each(|p| p.zero_grad());
     }
 
-    /// A copy for inference only: shares the weight buffers, has no gradient buffers.
-    pub(crate) fn frozen_copy(&self) -> Sequential<E> {
-        Sequential {
-            layers: self.layers.iter().map(|l| l.frozen_copy()).collect(),
-        }
-    }
-
     /// Prepends `prefix.` to every parameter name.
     pub fn prefix_names(&mut self, prefix: &str) {
         self.layers.iter_mut().for_each(|l| l.prefix_names(prefix));

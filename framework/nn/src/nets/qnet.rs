@@ -196,3 +196,15 @@ impl QNetwork {
         self.load_tensors("", &Tensors::load(path)?)
     }
 }
+
+/// Index of the largest value (first among ties; NaN never wins, 0 for an all-NaN row): the
+/// greedy action of a row of action values.
+pub fn argmax(values: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, v) in values.iter().enumerate() {
+        if *v > values[best] || values[best].is_nan() && !v.is_nan() {
+            best = i;
+        }
+    }
+    best
+}
