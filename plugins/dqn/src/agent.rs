@@ -76,8 +76,7 @@ struct SavedState {
     pending: bool,
     stack: usize,
     stack_checked: bool,
-    rng_seed: [u8; 32],
-    rng_word_pos: u128,
+    rng: ChaCha8Rng,
     window_count: u64,
     window_bits: [u64; 3],
     learn_rows: u64,
@@ -386,8 +385,7 @@ impl Agent for DqnAgent {
             pending: self.pending,
             stack: self.stack,
             stack_checked: self.stack_checked,
-            rng_seed: self.rng.get_seed(),
-            rng_word_pos: self.rng.get_word_pos(),
+            rng: self.rng.clone(),
             window_count: self.window.count,
             window_bits: [
                 self.window.loss.to_bits(),
@@ -435,8 +433,7 @@ impl Agent for DqnAgent {
         self.pending = state.pending;
         self.stack = state.stack;
         self.stack_checked = state.stack_checked;
-        self.rng = ChaCha8Rng::from_seed(state.rng_seed);
-        self.rng.set_word_pos(state.rng_word_pos);
+        self.rng = state.rng;
         let [loss, mean_q, grad_norm] = state.window_bits.map(f64::from_bits);
         self.window = Window {
             count: state.window_count,

@@ -11,13 +11,16 @@
 //! diagonal, `B = I`, the covariance learning rates are scaled by `(n + 2) / 3`, and each
 //! generation costs `O(λ n)`: what a controller of thousands of parameters needs.
 //!
-//! The random stream is a seeded ChaCha8; the whole state (including the stream position) can be
+//! The random stream is a seeded ChaCha8, its normal samples `rand_distr`'s `StandardNormal`
+//! (no cached values, so the stream position is the whole state); the whole state (including the stream position) can be
 //! written with [`CmaEs::save`] and restored with [`CmaEs::load`], after which the run continues
 //! bit-identically.
 
 use crate::eigen::symmetric_eigen;
-use crate::rng::Normal;
 use anyhow::{ensure, Context};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -95,7 +98,7 @@ struct Scalars {
     generation: u64,
     evaluations: u64,
     eigen_generation: u64,
-    rng: crate::rng::RngState,
+    rng: ChaCha8Rng,
     /// Samples asked and not yet told (their `y` follow the matrices in `cmaes.bin`).
     #[serde(default)]
     asked: usize,
@@ -118,7 +121,7 @@ pub struct CmaEs {
     generation: u64,
     evaluations: u64,
     eigen_generation: u64,
-    normal: Normal,
+    rng: ChaCha8Rng,
     /// The `z` and `y = B D z` of the last `ask`, kept for `tell`.
     asked: Vec<Vec<f64>>,
 }
@@ -179,7 +182,7 @@ impl CmaEs {
             generation: 0,
             evaluations: 0,
             eigen_generation: 0,
-            normal: Normal::new(seed),
+            rng: ChaCha8Rng::seed_from_u64(seed),
             asked: Vec::new(),
         })
     }
@@ -229,7 +232,9 @@ impl CmaEs {
         self.asked.clear();
         let mut xs = Vec::with_capacity(self.p.lambda);
         for _ in 0..self.p.lambda {
-            let dz: Vec<f64> = (0..n).map(|i| self.d[i] * self.normal.sample()).collect();
+            let dz: Vec<f64> = (0..n)
+                .map(|i| self.d[i] * self.rng.sample::<f64, _>(StandardNormal))
+                .collect();
             let y: Vec<f64> = if self.p.separable {
                 dz
             } else {
@@ -407,7 +412,7 @@ impl CmaEs {
             generation: self.generation,
             evaluations: self.evaluations,
             eigen_generation: self.eigen_generation,
-            rng: self.normal.state(),
+            rng: self.rng.clone(),
             asked: self.asked.len(),
         };
         std::fs::write(dir.join("cmaes.json"), serde_json::to_vec_pretty(&scalars)?)?;
@@ -460,7 +465,7 @@ impl CmaEs {
             evaluations: s.evaluations,
             eigen_generation: s.eigen_generation,
             asked: (0..s.asked).map(|_| take(n)).collect(),
-            normal: Normal::from_state(&s.rng),
+            rng: s.rng,
             p: s.params,
         })
     }

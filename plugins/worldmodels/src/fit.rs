@@ -13,7 +13,7 @@
 //! (`step, nll, grad_norm, wall_time_s`, means over `log_every` steps) into the stage directory.
 
 use crate::rnn::{MdnRnn, SeqBatch};
-use crate::train::{train_step, Adam};
+use crate::train::{adam, train_step};
 use crate::MdnRnnConfig;
 use anyhow::{ensure, Context};
 use rand::{Rng, SeedableRng};
@@ -202,7 +202,7 @@ pub fn train(
         cfg.gaussians,
         || init.gen::<f64>(),
     );
-    let mut adam = Adam::new(cfg.learning_rate, &mut model);
+    let mut adam = adam(cfg.learning_rate);
     let sampler = Sampler::new(rollouts, cfg.seq_len, cfg.actions)?;
     if !sampler.full_windows() {
         tracing::warn!(

@@ -8,7 +8,7 @@
 //! - `WorldModels(...)` ([`WorldModelsConfig`]), an agent: a linear controller on `[z, h]` trained
 //!   by CMA-ES, one training episode per rollout; see [`agent`].
 //!
-//! The pieces, one concept per module: [`cmaes`] (ask/tell CMA-ES, with [`eigen`] and [`rng`]),
+//! The pieces, one concept per module: [`cmaes`] (ask/tell CMA-ES, with [`eigen`]),
 //! [`lstm`] and [`mdn`] (layers with hand-written backward passes), [`rnn`] (the MDN-RNN),
 //! [`train`] (Adam, clipping), [`controller`].
 
@@ -19,7 +19,6 @@ pub mod eigen;
 pub mod fit;
 pub mod lstm;
 pub mod mdn;
-pub mod rng;
 pub mod rnn;
 pub mod train;
 

@@ -1,86 +1,16 @@
-//! Training the MDN-RNN: Adam with gradient-norm clipping on flat `f32` buffers.
-//!
-//! The optimiser is written here (a dozen lines) rather than taken from `rlrt-nn`, whose
-//! [`rlrt_nn::Adam`] works on its `Param` type; the update is the standard one (Kingma & Ba 2015,
-//! bias-corrected, `ε = 1e-8`), as in PyTorch's `Adam`.
+//! Training the MDN-RNN: `rlrt-nn`'s Adam and gradient-norm clipping on its flat `f32` buffers.
 
 use crate::rnn::{MdnRnn, MdnRnnGrads, SeqBatch};
+use rlrt_nn::optim::{buffers_norm, clip_buffers};
 
-/// Adam state for an [`MdnRnn`].
-#[derive(Debug, Clone)]
-pub struct Adam {
-    lr: f64,
-    beta1: f64,
-    beta2: f64,
-    eps: f64,
-    steps: u64,
-    m: Vec<Vec<f32>>,
-    v: Vec<Vec<f32>>,
-}
+pub use rlrt_nn::optim::{Adam, AdamConfig};
 
-impl Adam {
-    /// Adam with learning rate `lr` and PyTorch's defaults (`β = (0.9, 0.999)`, `ε = 1e-8`) for
-    /// `model`'s buffers.
-    pub fn new(lr: f64, model: &mut MdnRnn<f32>) -> Adam {
-        let sizes: Vec<usize> = model.params_mut().iter().map(|p| p.len()).collect();
-        Adam {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            steps: 0,
-            m: sizes.iter().map(|&n| vec![0.0; n]).collect(),
-            v: sizes.iter().map(|&n| vec![0.0; n]).collect(),
-        }
-    }
-
-    /// Updates steps taken.
-    pub fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    /// One update of `model` with `grads`.
-    pub fn step(&mut self, model: &mut MdnRnn<f32>, grads: &MdnRnnGrads<f32>) {
-        self.steps += 1;
-        let t = self.steps as i32;
-        let c1 = 1.0 - self.beta1.powi(t);
-        let c2 = 1.0 - self.beta2.powi(t);
-        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
-        let step = (self.lr / c1) as f32;
-        let c2s = c2.sqrt() as f32;
-        let eps = self.eps as f32;
-        for (k, (p, g)) in model
-            .params_mut()
-            .into_iter()
-            .zip(grads.parts())
-            .enumerate()
-        {
-            let (m, v) = (&mut self.m[k], &mut self.v[k]);
-            for i in 0..p.len() {
-                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                p[i] -= step * m[i] / (v[i].sqrt() / c2s + eps);
-            }
-        }
-    }
-}
-
-/// Scales `grads` so their global L2 norm is at most `max_norm`; returns the norm before.
-pub fn clip_grad_norm(grads: &mut MdnRnnGrads<f32>, max_norm: f64) -> f64 {
-    let norm = grads
-        .parts()
-        .iter()
-        .flat_map(|g| g.iter())
-        .map(|&v| (v as f64) * (v as f64))
-        .sum::<f64>()
-        .sqrt();
-    if norm > max_norm && norm > 0.0 {
-        let s = (max_norm / norm) as f32;
-        for g in grads.parts_mut() {
-            g.iter_mut().for_each(|v| *v *= s);
-        }
-    }
-    norm
+/// Adam with learning rate `lr` and PyTorch's defaults (`β = (0.9, 0.999)`, `ε = 1e-8`).
+pub fn adam(lr: f64) -> Adam {
+    Adam::new(AdamConfig {
+        lr: lr as f32,
+        ..AdamConfig::default()
+    })
 }
 
 /// The loss and gradients of a batch given as parts (e.g. one per worker thread), each part on
@@ -127,16 +57,16 @@ pub fn train_step(
 ) -> (f64, f64) {
     let (loss, mut grads) = parts_loss_and_grads(model, parts);
     let norm = if clip > 0.0 {
-        clip_grad_norm(&mut grads, clip)
+        clip_buffers(
+            &mut grads.parts_mut().map(|g| g.as_mut_slice()),
+            clip as f32,
+        )
     } else {
-        grads
-            .parts()
-            .iter()
-            .flat_map(|g| g.iter())
-            .map(|&v| (v as f64).powi(2))
-            .sum::<f64>()
-            .sqrt()
+        buffers_norm(&grads.parts().map(|g| g.as_slice()))
     };
-    adam.step(model, &grads);
-    (loss, norm)
+    adam.step_buffers(
+        &mut model.params_mut().map(|p| p.as_mut_slice()),
+        &grads.parts().map(|g| g.as_slice()),
+    );
+    (loss, norm as f64)
 }

@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use rlrt_worldmodels::lstm::LstmState;
 use rlrt_worldmodels::mdn::mixture_nll;
 use rlrt_worldmodels::rnn::{MdnRnn, SeqBatch};
-use rlrt_worldmodels::train::{train_step, Adam};
+use rlrt_worldmodels::train::{adam, train_step};
 
 fn random_batch(
     rng: &mut ChaCha8Rng,
@@ -163,7 +163,7 @@ fn synthetic_batch(rng: &mut ChaCha8Rng, steps: usize, batch: usize) -> SeqBatch
 fn nll_decreases_on_a_synthetic_sequence_task() {
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let mut model: MdnRnn<f32> = MdnRnn::new(2, 3, 32, 5, || rng.gen::<f64>());
-    let mut adam = Adam::new(5e-3, &mut model);
+    let mut adam = adam(5e-3);
     let held_out = synthetic_batch(&mut rng, 20, 64);
     // The best single Gaussian per dimension, fitted to the held-out targets themselves.
     let baseline: f64 = (0..2)

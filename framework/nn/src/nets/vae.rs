@@ -303,17 +303,10 @@ impl Vae {
     }
 }
 
-/// `n` standard-normal samples (Box–Muller), for the reparameterisation noise.
+/// `n` standard-normal samples (`rand_distr`'s `StandardNormal`), for the reparameterisation
+/// noise.
 pub fn standard_normal(n: usize, rng: &mut impl Rng) -> Vec<f32> {
-    let mut out = Vec::with_capacity(n + 1);
-    while out.len() < n {
-        let u1: f64 = 1.0 - rng.gen::<f64>();
-        let u2: f64 = rng.gen();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let t = 2.0 * std::f64::consts::PI * u2;
-        out.push((r * t.cos()) as f32);
-        out.push((r * t.sin()) as f32);
-    }
-    out.truncate(n);
-    out
+    rng.sample_iter(rand_distr::StandardNormal)
+        .take(n)
+        .collect()
 }

@@ -1,5 +1,6 @@
-//! Adam (Kingma & Ba 2015) as in `torch.optim.Adam`, over [`Param`]s, with its moments exposed
-//! so a checkpoint can store them and a resumed run continues bit for bit.
+//! Adam (Kingma & Ba 2015) as in `torch.optim.Adam`, over plain buffers ([`Adam::step_buffers`])
+//! or [`Param`]s ([`Adam::step`]), with its moments exposed so a checkpoint can store them and a
+//! resumed run continues bit for bit.
 
 use super::ELEMENTWISE_CHUNK;
 use crate::checkpoint::Tensors;
@@ -30,7 +31,8 @@ impl Default for AdamConfig {
     }
 }
 
-/// Adam's state: the step count and, per parameter (by name), the two moment estimates.
+/// Adam's state: the step count and, per parameter buffer, the two moment estimates (with the
+/// parameters' names when it steps [`Param`]s, for checkpoints).
 #[derive(Debug, Clone)]
 pub struct Adam {
     /// Hyper-parameters (may be changed between steps).
@@ -64,11 +66,36 @@ impl Adam {
     pub fn step(&mut self, params: &mut [&mut Param<f32>]) {
         if self.names.is_empty() {
             self.names = params.iter().map(|p| p.name().to_string()).collect();
+        }
+        assert!(
+            self.names.len() == params.len()
+                && self
+                    .names
+                    .iter()
+                    .zip(params.iter())
+                    .all(|(n, p)| n == p.name()),
+            "Adam: the parameter list changed"
+        );
+        let shared: Vec<_> = params.iter().map(|p| p.shared_grad()).collect();
+        let guards: Vec<_> = shared
+            .iter()
+            .map(|g| g.lock().unwrap_or_else(|e| e.into_inner()))
+            .collect();
+        let grads: Vec<&[f32]> = guards.iter().map(|g| g.as_slice()).collect();
+        let mut values: Vec<&mut [f32]> = params.iter_mut().map(|p| p.value_mut()).collect();
+        self.step_buffers(&mut values, &grads);
+    }
+
+    /// One update of each buffer `params[i]` from its gradient `grads[i]`: the Adam update. The
+    /// buffers must have the same lengths, in the same order, at every step.
+    pub fn step_buffers(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]]) {
+        assert_eq!(params.len(), grads.len(), "Adam: one gradient per buffer");
+        if self.m.is_empty() {
             self.m = params.iter().map(|p| vec![0.0; p.len()]).collect();
             self.v = self.m.clone();
         }
         assert_eq!(
-            self.names.len(),
+            self.m.len(),
             params.len(),
             "Adam: the parameter list changed"
         );
@@ -83,18 +110,22 @@ impl Adam {
         let bias2 = 1.0 - (beta2 as f64).powi(self.step as i32);
         let step_size = (lr as f64 / bias1) as f32;
         let bias2_sqrt = bias2.sqrt() as f32;
-        for (i, p) in params.iter_mut().enumerate() {
-            assert_eq!(p.name(), self.names[i], "Adam: the parameter list changed");
-            let shared = p.shared_grad();
-            let grad = shared.lock().unwrap_or_else(|e| e.into_inner());
-            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+        for (((w, g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            assert!(
+                w.len() == m.len() && g.len() == m.len(),
+                "Adam: a buffer changed its length"
+            );
             // One pass over (w, m, v, g), in chunks spread over the worker threads.
-            let chunks: Vec<_> = p
-                .value_mut()
+            let chunks: Vec<_> = w
                 .chunks_mut(ELEMENTWISE_CHUNK)
                 .zip(m.chunks_mut(ELEMENTWISE_CHUNK))
                 .zip(v.chunks_mut(ELEMENTWISE_CHUNK))
-                .zip(grad.chunks(ELEMENTWISE_CHUNK))
+                .zip(g.chunks(ELEMENTWISE_CHUNK))
                 .collect();
             threads::map(chunks, |(((w, m), v), g)| {
                 for (((w, m), v), g) in w.iter_mut().zip(m).zip(v).zip(g) {

@@ -1,24 +1,42 @@
-//! Gradient-norm clipping as `torch.nn.utils.clip_grad_norm_`.
+//! Gradient-norm clipping as `torch.nn.utils.clip_grad_norm_`, over plain buffers
+//! ([`buffers_norm`], [`clip_buffers`]) or the gradients of [`Param`]s.
 
 use super::{for_chunks, ELEMENTWISE_CHUNK};
 use crate::param::Param;
 use crate::threads;
 
-/// The global L2 norm of all gradients, summed in `f64` over fixed chunks (in parallel, then in
+/// The global L2 norm of all buffers, summed in `f64` over fixed chunks (in parallel, then in
 /// chunk order: the same result for every thread count).
-pub fn grad_norm(params: &[&Param<f32>]) -> f32 {
+pub fn buffers_norm(grads: &[&[f32]]) -> f32 {
     let mut sum = 0.0f64;
-    for p in params {
-        let grad = p.grad();
-        let parts = threads::map(grad.chunks(ELEMENTWISE_CHUNK).collect(), sum_of_squares);
+    for g in grads {
+        let parts = threads::map(g.chunks(ELEMENTWISE_CHUNK).collect(), sum_of_squares);
         sum += parts.iter().sum::<f64>();
     }
     sum.sqrt() as f32
 }
 
+/// Scales all buffers so their global L2 norm is at most `max_norm`; returns the norm before
+/// clipping.
+pub fn clip_buffers(grads: &mut [&mut [f32]], max_norm: f32) -> f32 {
+    let norm = buffers_norm(&grads.iter().map(|g| &**g).collect::<Vec<_>>());
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        for g in grads.iter_mut() {
+            for_chunks(g, [], |g, []| g.iter_mut().for_each(|g| *g *= coef));
+        }
+    }
+    norm
+}
+
+/// The global L2 norm of all gradients ([`buffers_norm`] of them).
+pub fn grad_norm(params: &[&Param<f32>]) -> f32 {
+    let guards: Vec<_> = params.iter().map(|p| p.grad()).collect();
+    buffers_norm(&guards.iter().map(|g| g.as_slice()).collect::<Vec<_>>())
+}
+
 /// `Σ g²` in `f64`, in [`LANES`] independent partial sums added at the end: one running sum is a
-/// chain of dependent additions (4 cycles each), which made the gradient norm of the Nature CNN
-/// (1.7 M values) take 2.0–2.5 ms per DQN step.
+/// chain of dependent additions (4 cycles each).
 fn sum_of_squares(g: &[f32]) -> f64 {
     let mut lanes = [0f64; LANES];
     let mut chunks = g.chunks_exact(LANES);
@@ -38,19 +56,17 @@ fn sum_of_squares(g: &[f32]) -> f64 {
 /// Partial sums in [`sum_of_squares`].
 const LANES: usize = 8;
 
-/// Scales all gradients so their global L2 norm is at most `max_norm`; returns the norm before
-/// clipping.
+/// Scales all gradients so their global L2 norm is at most `max_norm` ([`clip_buffers`]);
+/// returns the norm before clipping.
 pub fn clip_grad_norm(params: &[&Param<f32>], max_norm: f32) -> f32 {
-    let norm = grad_norm(params);
-    let coef = max_norm / (norm + 1e-6);
-    if coef < 1.0 {
-        for p in params {
-            for_chunks(&mut p.grad(), [], |g, []| {
-                g.iter_mut().for_each(|g| *g *= coef)
-            });
-        }
-    }
-    norm
+    let mut guards: Vec<_> = params.iter().map(|p| p.grad()).collect();
+    clip_buffers(
+        &mut guards
+            .iter_mut()
+            .map(|g| g.as_mut_slice())
+            .collect::<Vec<_>>(),
+        max_norm,
+    )
 }
 
 #[cfg(test)]

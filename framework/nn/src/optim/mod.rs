@@ -1,11 +1,12 @@
 //! Optimisation: [`Adam`] (with state that can be saved for an exact resume), gradient-norm
-//! clipping, and the element-wise parameter updates shared by them (soft target updates).
+//! clipping — both over plain buffers too, for models outside this crate (World Models' MDN-RNN)
+//! — and the element-wise parameter updates shared by them (soft target updates).
 
 mod adam;
 mod clip;
 
 pub use adam::{Adam, AdamConfig};
-pub use clip::{clip_grad_norm, grad_norm};
+pub use clip::{buffers_norm, clip_buffers, clip_grad_norm, grad_norm};
 
 use crate::param::Param;
 use crate::threads::{self, ELEMENTWISE_CHUNK};
