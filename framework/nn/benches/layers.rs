@@ -1,7 +1,8 @@
 //! Times every layer kernel of the Nature CNN and the VAE at B = 128 (forward, backward), with
-//! the thread count from `T` (default 2) and an optional name filter.
+//! the thread count from `T` (default 2), the batch from `N` (default 128) and an optional name
+//! filter. The book's performance chapter quotes its output.
 //!
-//! `T=2 cargo run --release -p rlrt-nn --example layer_times [-- FILTER]`
+//! `T=2 cargo bench -p rlrt-nn --bench layers [-- FILTER]`
 
 use rlrt_nn::kernels::activation::Activation;
 use rlrt_nn::kernels::conv::*;
@@ -30,6 +31,11 @@ fn v(n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// The name filter: the first argument that is not the `--bench` flag `cargo bench` passes.
+fn filter() -> Option<String> {
+    std::env::args().skip(1).find(|a| a != "--bench")
+}
+
 fn main() {
     rlrt_nn::threads::set_num_threads(std::env::var("T").map(|t| t.parse().unwrap()).unwrap_or(2))
         .unwrap();
@@ -53,7 +59,7 @@ fn main() {
         ("v.dec4", 3, 64, 32, 6, 2, 0, true),
     ];
     for (name, c, hw, o, k, s, p, tr) in convs {
-        if let Some(f) = std::env::args().nth(1) {
+        if let Some(f) = filter() {
             if !name.contains(&f) {
                 continue;
             }
@@ -123,7 +129,7 @@ fn main() {
         ("v.mu", 1024, 128),
         ("v.dec_fc", 128, 1024),
     ] {
-        if let Some(f) = std::env::args().nth(1) {
+        if let Some(f) = filter() {
             if !name.contains(&f) {
                 continue;
             }
