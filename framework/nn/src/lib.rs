@@ -14,8 +14,6 @@
 //! that adds into their gradients, so a loss built from dfdx ops on the network output trains them.
 //! Everything is deterministic for a given thread count ([`threads`]).
 
-#![warn(missing_docs)]
-
 pub mod bench;
 pub mod checkpoint;
 pub mod dqn;

@@ -8,8 +8,6 @@
 //! [`car`] (dynamics), [`contact`] (tile contacts), [`raster`] and [`render`] (drawing),
 //! [`font`] (score digits), [`skid`] (skid marks), [`actions`], [`config`], [`env`](mod@env) (the environment) and [`bench`](mod@bench).
 
-#![warn(missing_docs)]
-
 pub mod actions;
 pub mod bench;
 pub mod car;

@@ -15,8 +15,6 @@
 //! grayscale frames) go through the Nature CNN, scaled by `1/255`; float observations (CartPole's
 //! state, stacked latent vectors) through an MLP of `hidden` layers.
 
-#![warn(missing_docs)]
-
 pub mod agent;
 pub mod bench;
 pub mod replay;
