@@ -15,6 +15,7 @@
 //! training; that state is reset by `begin_episode` only, since the runner's greedy evaluation
 //! does not announce its episodes.
 
+use crate::arrays::Arrays;
 use crate::cmaes::CmaEs;
 use crate::controller::{Controller, Output};
 use crate::lstm::LstmState;
@@ -247,34 +248,6 @@ fn latent(obs: &Obs) -> anyhow::Result<&[f32]> {
         .context("WorldModels: observations must be f32 latent vectors (Encode(\"vae\"))")
 }
 
-fn write_f64s(path: &Path, rows: &[Vec<f64>]) -> anyhow::Result<()> {
-    let mut bytes = Vec::new();
-    for v in rows.iter().flatten() {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
-}
-
-fn read_f64s(path: &Path, rows: usize, len: usize) -> anyhow::Result<Vec<Vec<f64>>> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    ensure!(
-        bytes.len() == rows * len * 8,
-        "{}: {} bytes, expected {}",
-        path.display(),
-        bytes.len(),
-        rows * len * 8
-    );
-    let vals: Vec<f64> = bytes
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    Ok(vals
-        .chunks(len.max(1))
-        .take(rows)
-        .map(<[f64]>::to_vec)
-        .collect())
-}
-
 impl Agent for WorldModelsAgent {
     fn begin_episode(&mut self, _obs: &Obs) -> rlrt_core::Result<()> {
         if self.population.is_empty() {
@@ -351,11 +324,15 @@ impl Agent for WorldModelsAgent {
         p.greedy_h = self.greedy_state.h.clone();
         p.greedy_c = self.greedy_state.c.clone();
         std::fs::write(dir.join("progress.json"), serde_json::to_vec_pretty(&p)?)?;
-        write_f64s(&dir.join("population.bin"), &self.population)?;
-        write_f64s(
-            &dir.join("best.bin"),
-            std::slice::from_ref(&self.best_params),
-        )?;
+        let mut arrays = Arrays::new();
+        let n = self.best_params.len();
+        arrays.insert(
+            "population",
+            &[self.population.len(), n],
+            self.population.concat(),
+        );
+        arrays.insert("best", &[n], self.best_params.clone());
+        arrays.save(&dir.join("controller.safetensors"))?;
         Ok(())
     }
 
@@ -373,11 +350,24 @@ impl Agent for WorldModelsAgent {
         let path = dir.join("progress.json");
         let p: Progress = serde_json::from_slice(&std::fs::read(&path)?)
             .with_context(|| format!("{} is damaged", path.display()))?;
-        let pop_path = dir.join("population.bin");
+        let path = dir.join("controller.safetensors");
+        let mut arrays = Arrays::load(&path)?;
         let n = es.dim();
-        let rows = std::fs::metadata(&pop_path)?.len() as usize / (8 * n);
-        self.population = read_f64s(&pop_path, rows, n)?;
-        self.best_params = read_f64s(&dir.join("best.bin"), 1, n)?.remove(0);
+        let rows = match arrays.shape("population") {
+            Some(&[rows, _]) => rows,
+            _ => anyhow::bail!(
+                "{}: no population array of shape [rows, {n}]",
+                path.display()
+            ),
+        };
+        let mismatch = || format!("{} does not match the CMA-ES state", path.display());
+        self.population = arrays
+            .take("population", &[rows, n])
+            .with_context(mismatch)?
+            .chunks(n.max(1))
+            .map(<[f64]>::to_vec)
+            .collect();
+        self.best_params = arrays.take("best", &[n]).with_context(mismatch)?;
         let hidden = self.rnn.hidden();
         let restore = |h: &[f32], c: &[f32]| {
             if h.len() == hidden && c.len() == hidden {

@@ -16,6 +16,7 @@
 //! written with [`CmaEs::save`] and restored with [`CmaEs::load`], after which the run continues
 //! bit-identically.
 
+use crate::arrays::Arrays;
 use crate::eigen::symmetric_eigen;
 use anyhow::{ensure, Context};
 use rand::{Rng, SeedableRng};
@@ -90,7 +91,7 @@ pub fn default_population(n: usize) -> usize {
     4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
 }
 
-/// The scalar part of the state (the matrices are stored separately, in binary).
+/// The scalar part of the state (the vectors and matrices are in `cmaes.safetensors`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Scalars {
     params: Params,
@@ -99,7 +100,7 @@ struct Scalars {
     evaluations: u64,
     eigen_generation: u64,
     rng: ChaCha8Rng,
-    /// Samples asked and not yet told (their `y` follow the matrices in `cmaes.bin`).
+    /// Samples asked and not yet told (their `y` are the array `asked` in `cmaes.safetensors`).
     #[serde(default)]
     asked: usize,
 }
@@ -404,7 +405,7 @@ impl CmaEs {
         Ok(())
     }
 
-    /// Writes the whole state into `dir` (`cmaes.json` and `cmaes.bin`).
+    /// Writes the whole state into `dir` (`cmaes.json` and `cmaes.safetensors`).
     pub fn save(&self, dir: &Path) -> anyhow::Result<()> {
         let scalars = Scalars {
             params: self.p.clone(),
@@ -416,15 +417,19 @@ impl CmaEs {
             asked: self.asked.len(),
         };
         std::fs::write(dir.join("cmaes.json"), serde_json::to_vec_pretty(&scalars)?)?;
-        let mut bytes = Vec::new();
-        let parts = [&self.mean, &self.c, &self.b, &self.d, &self.pc, &self.ps];
-        for part in parts.into_iter().chain(self.asked.iter()) {
-            for v in part.iter() {
-                bytes.extend_from_slice(&v.to_le_bytes());
-            }
+        let mut arrays = Arrays::new();
+        for (name, v) in [
+            ("mean", &self.mean),
+            ("c", &self.c),
+            ("b", &self.b),
+            ("d", &self.d),
+            ("pc", &self.pc),
+            ("ps", &self.ps),
+        ] {
+            arrays.insert(name, &[v.len()], v.clone());
         }
-        std::fs::write(dir.join("cmaes.bin"), bytes)?;
-        Ok(())
+        arrays.insert("asked", &[self.asked.len(), self.p.n], self.asked.concat());
+        arrays.save(&dir.join("cmaes.safetensors"))
     }
 
     /// Restores what [`CmaEs::save`] wrote.
@@ -435,36 +440,31 @@ impl CmaEs {
         )
         .with_context(|| format!("{} is damaged", path.display()))?;
         let n = s.params.n;
-        let bin = dir.join("cmaes.bin");
-        let bytes = std::fs::read(&bin).with_context(|| format!("reading {}", bin.display()))?;
+        let path = dir.join("cmaes.safetensors");
+        let mut arrays = Arrays::load(&path)?;
         let (c_len, b_len) = if s.params.separable {
             (n, 0)
         } else {
             (n * n, n * n)
         };
-        let want = 8 * (n + c_len + b_len + n + n + n + s.asked * n);
-        ensure!(
-            bytes.len() == want,
-            "{}: {} bytes, expected {want}",
-            bin.display(),
-            bytes.len()
-        );
-        let mut vals = bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap()));
-        let mut take = |k: usize| -> Vec<f64> { vals.by_ref().take(k).collect() };
+        let mut take = |name: &str, shape: &[usize]| {
+            arrays
+                .take(name, shape)
+                .with_context(|| format!("{} does not match cmaes.json", path.display()))
+        };
+        let asked = take("asked", &[s.asked, n])?;
         Ok(CmaEs {
-            mean: take(n),
-            c: take(c_len),
-            b: take(b_len),
-            d: take(n),
-            pc: take(n),
-            ps: take(n),
+            mean: take("mean", &[n])?,
+            c: take("c", &[c_len])?,
+            b: take("b", &[b_len])?,
+            d: take("d", &[n])?,
+            pc: take("pc", &[n])?,
+            ps: take("ps", &[n])?,
             sigma: s.sigma,
             generation: s.generation,
             evaluations: s.evaluations,
             eigen_generation: s.eigen_generation,
-            asked: (0..s.asked).map(|_| take(n)).collect(),
+            asked: asked.chunks(n.max(1)).map(<[f64]>::to_vec).collect(),
             rng: s.rng,
             p: s.params,
         })
