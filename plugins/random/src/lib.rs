@@ -33,13 +33,6 @@ pub struct RandomAgent {
     rng: ChaCha8Rng,
 }
 
-/// What [`RandomAgent::save`] writes: the stream's seed and position.
-#[derive(Serialize, Deserialize)]
-struct SavedState {
-    seed: [u8; 32],
-    word_pos: u128,
-}
-
 impl RandomAgent {
     /// A random agent over `space` (discrete, or a box of f32 with finite bounds).
     pub fn new(space: Space, seed: u64) -> rlrt_core::Result<Self> {
@@ -78,11 +71,8 @@ impl Agent for RandomAgent {
     }
 
     fn save(&self, dir: &Path) -> rlrt_core::Result<()> {
-        let state = SavedState {
-            seed: self.rng.get_seed(),
-            word_pos: self.rng.get_word_pos(),
-        };
-        std::fs::write(dir.join("random.json"), serde_json::to_vec(&state)?)?;
+        // The stream's seed, stream and position (rand_chacha's serde form).
+        std::fs::write(dir.join("random.json"), serde_json::to_vec(&self.rng)?)?;
         Ok(())
     }
 
@@ -90,9 +80,8 @@ impl Agent for RandomAgent {
         let path = dir.join("random.json");
         let bytes = std::fs::read(&path)
             .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let state: SavedState = serde_json::from_slice(&bytes)?;
-        self.rng = ChaCha8Rng::from_seed(state.seed);
-        self.rng.set_word_pos(state.word_pos);
+        self.rng = serde_json::from_slice(&bytes)
+            .map_err(|e| anyhow::anyhow!("{} is damaged: {e}", path.display()))?;
         Ok(())
     }
 }
