@@ -62,7 +62,6 @@ pub fn train(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ SAMPLING_STREAM);
     let kl_floor = (cfg.kl_tolerance * cfg.latent as f64) as f32;
     let started = Instant::now();
-    progress.set_length(cfg.batches);
 
     let mut losses = Vec::with_capacity(cfg.batches as usize);
     let mut frame = Vec::new();

@@ -213,7 +213,6 @@ pub fn train(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x4d44_4e5f_524e_4e5f);
     let threads = rlrt_nn::threads::num_threads().clamp(1, cfg.batch);
     let started = Instant::now();
-    progress.set_length(cfg.steps);
     let mut losses = Vec::with_capacity(cfg.steps as usize);
     let (mut acc_loss, mut acc_norm, mut acc_n) = (0.0, 0.0, 0u64);
     for step in 1..=cfg.steps {
