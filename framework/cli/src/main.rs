@@ -47,8 +47,8 @@ enum Command {
     NewPlugin(new_plugin::NewPluginArgs),
 }
 
-/// The variable the layers' plugins read for their worker-thread count (`rlrt_nn::threads`).
-const THREADS_ENV: &str = "RLRT_THREADS";
+// The variable `rlrt-nn` (in this binary and in the plugins) reads for its worker-thread count.
+use rlrt_nn::threads::THREADS_ENV;
 
 /// `RLRT_THREADS`, when set, must be a positive integer: the plugins would otherwise ignore it.
 fn check_threads_env() -> anyhow::Result<()> {
