@@ -13,7 +13,7 @@
 //! (`step, nll, grad_norm, wall_time_s`, means over `log_every` steps) into the stage directory.
 
 use crate::rnn::{MdnRnn, SeqBatch};
-use crate::train::{train_step, Adam};
+use crate::train::{adam, train_step};
 use crate::MdnRnnConfig;
 use anyhow::{ensure, Context};
 use rand::{Rng, SeedableRng};
@@ -202,7 +202,7 @@ pub fn train(
         cfg.gaussians,
         || init.gen::<f64>(),
     );
-    let mut adam = Adam::new(cfg.learning_rate, &mut model);
+    let mut adam = adam(cfg.learning_rate);
     let sampler = Sampler::new(rollouts, cfg.seq_len, cfg.actions)?;
     if !sampler.full_windows() {
         tracing::warn!(
@@ -213,7 +213,6 @@ pub fn train(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x4d44_4e5f_524e_4e5f);
     let threads = rlrt_nn::threads::num_threads().clamp(1, cfg.batch);
     let started = Instant::now();
-    progress.set_length(cfg.steps);
     let mut losses = Vec::with_capacity(cfg.steps as usize);
     let (mut acc_loss, mut acc_norm, mut acc_n) = (0.0, 0.0, 0u64);
     for step in 1..=cfg.steps {
