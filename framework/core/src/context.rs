@@ -18,8 +18,6 @@ pub trait Artifacts: Sync {
 
 /// Reports progress of long work (a progress bar in the CLI).
 pub trait Progress: Sync {
-    /// Sets the total amount of work.
-    fn set_length(&self, len: u64);
     /// Sets how much of it is done.
     fn set_position(&self, pos: u64);
     /// Shows a short status message (e.g. the latest loss).
@@ -30,7 +28,6 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 
 impl Progress for NoProgress {
-    fn set_length(&self, _len: u64) {}
     fn set_position(&self, _pos: u64) {}
     fn set_message(&self, _msg: &str) {}
 }

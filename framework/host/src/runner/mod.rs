@@ -192,7 +192,6 @@ struct StageProgress<'a> {
 }
 
 impl Progress for StageProgress<'_> {
-    fn set_length(&self, _len: u64) {}
     fn set_position(&self, pos: u64) {
         self.events.progress(self.stage, pos, "");
     }
