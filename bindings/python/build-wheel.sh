@@ -10,8 +10,9 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 out=${1:-$root/target/wheels}
-# The env plugins of the workspace: what `rlrt.make` can build without RLRT_PLUGIN_PATH.
-plugins=(carracing cartpole)
+# What `rlrt.make` finds without RLRT_PLUGIN_PATH: the workspace's env plugins, and the random
+# agent, so that a scenario file that names only these (e.g. scenarios/cartpole-random.ron) parses.
+plugins=(carracing cartpole random)
 
 cargo build --release --manifest-path "$root/Cargo.toml" $(printf ' -p rlrt-%s' "${plugins[@]}")
 mkdir -p "$here/python/rlrt/plugins"
