@@ -59,6 +59,14 @@ pub fn env_config(
 ) -> anyhow::Result<(Box<dyn EnvConfig>, String)> {
     let as_file = Path::new(spec);
     let component = if spec.ends_with(".ron") || as_file.is_file() {
+        let len = std::fs::metadata(as_file)
+            .with_context(|| format!("reading the scenario {spec}"))?
+            .len();
+        anyhow::ensure!(
+            len <= session::MAX_SCENARIO_BYTES,
+            "{spec} is {len} bytes; a scenario is at most {} (is it the right file?)",
+            session::MAX_SCENARIO_BYTES
+        );
         let text = std::fs::read_to_string(as_file)
             .with_context(|| format!("reading the scenario {spec}"))?;
         let header = scenario::read_header(as_file, &text)?;

@@ -154,6 +154,7 @@ pub struct PyVecEnv {
     action_space: Space,
     resolved: String,
     threads: usize,
+    n: usize,
 }
 
 type StepResult<'py> = (
@@ -266,6 +267,7 @@ impl PyVecEnv {
             inner: Mutex::new(Inner { slots, pool }),
             resolved,
             threads,
+            n,
         })
     }
 
@@ -294,12 +296,7 @@ impl PyVecEnv {
     /// Resets every env, env i with `seeds[i]`; returns `(obs, rewards, terminated, truncated,
     /// infos)` like `step` (rewards 0, flags false).
     fn reset<'py>(&self, py: Python<'py>, seeds: Vec<Option<u64>>) -> PyResult<StepResult<'py>> {
-        let n = self
-            .inner
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .slots
-            .len();
+        let n = self.n;
         if seeds.len() != n {
             return Err(RlrtError::new_err(format!(
                 "{} seeds for {n} envs: give one seed (or None) per env",
@@ -311,12 +308,7 @@ impl PyVecEnv {
 
     /// Steps every env (next-step autoreset, see the module docs).
     fn step<'py>(&self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<StepResult<'py>> {
-        let n = self
-            .inner
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .slots
-            .len();
+        let n = self.n;
         let actions = convert::actions(actions, &self.action_space, n)?;
         self.run(py, Op::Step(&actions))
     }

@@ -68,8 +68,5 @@ class RlrtEnv(gym.Env):
             raise _rlrt.RlrtError(f"{self.env_string} draws no frames")
         return frame
 
-    def close(self):
-        super().close()
-
     def __repr__(self) -> str:
         return f"RlrtEnv({self.env_string})"
