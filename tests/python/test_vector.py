@@ -1,4 +1,9 @@
-"""rlrt.vector: batched arrays, the same episodes as single envs, threads, next-step autoreset."""
+"""rlrt.vector: batched arrays, the same episodes as single envs, threads, next-step autoreset,
+the GIL released while Rust steps."""
+
+import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -85,3 +90,39 @@ def test_errors():
         rlrt.vector("CarRacing()", 0)
     with pytest.raises(rlrt.RlrtError, match="did you mean"):
         rlrt.vector("CartPol()", 2)
+
+
+def test_the_gil_is_released_while_rust_steps():
+    # A Python thread counts while the main thread is inside a call. With a long switch
+    # interval it can only count there if the call released the GIL: a C call that keeps the
+    # GIL (a sum over a range) lets it count nothing, a vector step lets it count.
+    v = rlrt.vector("CarRacing()", 32, threads=1, seed=0)
+    v.reset(seed=0)
+    actions = np.zeros((32, 3), np.float32)
+    ticks, stop = [0], [False]
+
+    def tick():
+        while not stop[0]:
+            ticks[0] += 1
+            if ticks[0] % 100 == 0:
+                time.sleep(0)  # hands the GIL back at once when the main thread wants it
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1.0)
+    t = threading.Thread(target=tick, daemon=True)
+    t.start()
+    try:
+        during_step, during_sum = [], []
+        for _ in range(3):
+            before = ticks[0]
+            v.step(actions)
+            during_step.append(ticks[0] - before)
+            before = ticks[0]
+            sum(range(300_000))
+            during_sum.append(ticks[0] - before)
+    finally:
+        stop[0] = True
+        t.join()
+        sys.setswitchinterval(old)
+    assert max(during_sum) == 0, during_sum
+    assert min(during_step) > 0, during_step
