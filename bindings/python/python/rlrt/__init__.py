@@ -22,14 +22,23 @@ __version__ = _rlrt.__version__
 __all__ = ["make", "vector", "plugins", "RlrtEnv", "RlrtVectorEnv", "RlrtError"]
 
 
-def make(env: str, render_mode: str | None = None, seed: int | None = None, wrappers: str | None = None) -> RlrtEnv:
+def make(
+    env: str,
+    render_mode: str | None = None,
+    seed: int | None = None,
+    wrappers: str | None = None,
+) -> RlrtEnv:
     """The rlrt env ``env`` (a component string or a scenario file) as a ``gymnasium.Env``;
     see :class:`RlrtEnv`."""
     return RlrtEnv(env, render_mode=render_mode, seed=seed, wrappers=wrappers)
 
 
 def vector(
-    env: str, n: int, threads: int | None = None, seed: int | None = None, wrappers: str | None = None
+    env: str,
+    n: int,
+    threads: int | None = None,
+    seed: int | None = None,
+    wrappers: str | None = None,
 ) -> RlrtVectorEnv:
     """``n`` copies of ``env`` stepped on ``threads`` Rust threads as a
     ``gymnasium.vector.VectorEnv``; see :class:`RlrtVectorEnv`."""
