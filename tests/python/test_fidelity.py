@@ -2,7 +2,7 @@
 
 For seeds 0-9 and one fixed action sequence (gas, a gentle weave, braking: 100 steps), both envs
 must visit the same tiles and give returns within 1e-3, and every observation must be within the
-tolerance docs/python.md states (from the CarRacing chapter's renderer measurements): a mean
+tolerance book/src/python.md states (from the CarRacing chapter's renderer measurements): a mean
 absolute difference of at most 0.6 grey levels per channel, and at least 96.5 % of values within
 3 levels.
 """
