@@ -1,9 +1,15 @@
 """PyTorch reference for `rlrt_nn::bench`: the same workloads, CPU, a given number of threads.
 
-Usage: python3 torch_bench.py WORKLOAD THREADS ITERS
-WORKLOAD is dqn_train_step_b128, dqn_forward_b1 or vae_train_step_b128. Prints one JSON object:
+Usage: python3 torch_bench.py WORKLOAD THREADS ITERS [CONFIG]
+WORKLOAD is dqn_train_step_b128, dqn_forward_b1 or vae_train_step_b128. CONFIG is how PyTorch
+runs it: `f32` (the default: f32, NCHW tensors), `f32_channels_last` (f32, the networks and inputs
+in `torch.channels_last` memory format, which lets oneDNN pick its blocked kernels),
+`bf16_autocast` (`torch.autocast("cpu", dtype=torch.bfloat16)` around the forward passes and
+the loss) or `bf16_autocast_channels_last` (both). Prints one JSON object:
 {"ms": median milliseconds per iteration, "peak_rss_mb": peak resident memory of this process}.
 """
+
+import contextlib
 
 import json
 import resource
@@ -67,25 +73,43 @@ def median_ms(step, iters, warmup=3):
     return times[len(times) // 2]
 
 
+CONFIGS = ("f32", "f32_channels_last", "bf16_autocast", "bf16_autocast_channels_last")
+
+
 def main():
     workload, threads, iters = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    config = sys.argv[4] if len(sys.argv) > 4 else "f32"
+    if config not in CONFIGS:
+        raise SystemExit(f"unknown config {config}; one of {', '.join(CONFIGS)}")
     torch.set_num_threads(threads)
     torch.manual_seed(0)
+    fmt = torch.channels_last if config.endswith("channels_last") else torch.contiguous_format
+
+    def layout(t):
+        """A module or a 4-d input in the config's memory format."""
+        return t.to(memory_format=fmt)
+
+    def precision():
+        """The context of the forward passes and the loss."""
+        if config.startswith("bf16"):
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
     if workload == "dqn_train_step_b128":
-        online, target = NatureCnn(), NatureCnn()
+        online, target = layout(NatureCnn()), layout(NatureCnn())
         target.load_state_dict(online.state_dict())
         opt = torch.optim.Adam(online.parameters(), lr=4e-4)
         n = 128
-        s, s2 = torch.rand(n, 4, 96, 96), torch.rand(n, 4, 96, 96)
+        s, s2 = layout(torch.rand(n, 4, 96, 96)), layout(torch.rand(n, 4, 96, 96))
         a = torch.randint(0, 20, (n,))
         r = torch.rand(n)
         done = (torch.arange(n) % 5 == 0).float()
 
         def step():
-            with torch.no_grad():
-                y = r + 0.95 * (1 - done) * target(s2).max(1).values
-            q = online(s).gather(1, a[:, None]).squeeze(1)
-            loss = F.smooth_l1_loss(q, y)
+            with torch.no_grad(), precision():
+                y = r + 0.95 * (1 - done) * target(s2).float().max(1).values
+            with precision():
+                q = online(s).float().gather(1, a[:, None]).squeeze(1)
+                loss = F.smooth_l1_loss(q, y)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(online.parameters(), 10.0)
@@ -96,23 +120,25 @@ def main():
 
         ms = median_ms(step, iters)
     elif workload == "dqn_forward_b1":
-        net = NatureCnn()
-        obs = torch.rand(1, 4, 96, 96)
+        net = layout(NatureCnn())
+        obs = layout(torch.rand(1, 4, 96, 96))
 
         def step():
-            with torch.no_grad():
+            with torch.no_grad(), precision():
                 int(net(obs).argmax())
 
         ms = median_ms(step, iters, warmup=20)
     elif workload == "vae_train_step_b128":
-        vae = Vae()
+        vae = layout(Vae())
         opt = torch.optim.Adam(vae.parameters(), lr=1e-3)
         n = 128
-        x = torch.rand(n, 3, 64, 64)
+        x = layout(torch.rand(n, 3, 64, 64))
         eps = torch.randn(n, vae.latent)
 
         def step():
-            recon, mu, logvar = vae(x, eps)
+            with precision():
+                recon, mu, logvar = vae(x, eps)
+            recon, mu, logvar = recon.float(), mu.float(), logvar.float()
             rec = (recon - x).pow(2).sum() / n
             kl = 0.5 * (logvar.exp() + mu.pow(2) - logvar - 1).sum() / n
             loss = rec + kl

@@ -1,7 +1,13 @@
 //! The `nn` benchmark: DQN train step (B = 128), DQN batch-1 forward, VAE train step (B = 128),
-//! and peak memory, each followed by the same workload in PyTorch when `python3` has `torch`
-//! (the script is `framework/nn/bench/torch_bench.py`, embedded here). `rlrt bench nn` runs it
-//! and prints each [`Measurement`] as a JSON line.
+//! and peak memory, each followed by the same workload in PyTorch when `python3` (or the
+//! interpreter `RLRT_BENCH_PYTHON` names) has `torch` (the script is
+//! `framework/nn/bench/torch_bench.py`, embedded here). `rlrt bench nn` runs it and prints each
+//! [`Measurement`] as a JSON line.
+//!
+//! PyTorch runs each workload in its default f32 layout and with `channels_last` (and, on a CPU
+//! with AMX or AVX512-BF16, with bf16 autocast and `channels_last`); the headline record's
+//! reference is the fastest f32 configuration, and every configuration also gets a record of its
+//! own (`<workload>_ms_vs_torch_<config>`), so the slower ones stay visible.
 //!
 //! Workloads: [`DqnLearner::update`] — the function the `Dqn` agent calls for every learning
 //! step — with its default hyper-parameters on the Nature CNN (`4 × 96 × 96`, 20 actions): online
@@ -100,32 +106,93 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// The Python interpreter that runs the PyTorch reference: `RLRT_BENCH_PYTHON`, else `python3`.
+fn python() -> String {
+    std::env::var("RLRT_BENCH_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
 /// The PyTorch reference: version string, or why there is none.
 fn torch_version() -> Result<String, String> {
-    let out = Command::new("python3")
+    let py = python();
+    let out = Command::new(&py)
         .args(["-c", "import torch; print(torch.__version__)"])
         .output()
-        .map_err(|e| format!("no python3: {e}"))?;
+        .map_err(|e| format!("no {py}: {e} (RLRT_BENCH_PYTHON names another interpreter)"))?;
     if !out.status.success() {
-        return Err("python3 has no torch".into());
+        return Err(format!(
+            "{py} has no torch (RLRT_BENCH_PYTHON names another interpreter)"
+        ));
     }
     Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
+/// How PyTorch runs a workload (`torch_bench.py`'s CONFIG).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TorchConfig {
+    /// f32, NCHW tensors: PyTorch's default.
+    F32,
+    /// f32, networks and inputs in `torch.channels_last` memory format.
+    F32ChannelsLast,
+    /// `torch.autocast` to bf16 around the forward passes, channels-last.
+    Bf16AutocastChannelsLast,
+}
+
+impl TorchConfig {
+    /// The script's name for it.
+    fn name(self) -> &'static str {
+        match self {
+            TorchConfig::F32 => "f32",
+            TorchConfig::F32ChannelsLast => "f32_channels_last",
+            TorchConfig::Bf16AutocastChannelsLast => "bf16_autocast_channels_last",
+        }
+    }
+}
+
+/// The PyTorch configurations worth measuring on this CPU: both f32 layouts always; bf16
+/// autocast only where the CPU has bf16 matrix instructions (elsewhere PyTorch emulates bf16,
+/// many times slower than f32, so it is no one's fastest configuration).
+fn torch_configs() -> (Vec<TorchConfig>, Option<&'static str>) {
+    let flags = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let has_bf16 = flags
+        .split_whitespace()
+        .any(|f| f == "amx_bf16" || f == "avx512_bf16");
+    let mut configs = vec![TorchConfig::F32, TorchConfig::F32ChannelsLast];
+    if has_bf16 {
+        configs.push(TorchConfig::Bf16AutocastChannelsLast);
+        (configs, None)
+    } else {
+        (
+            configs,
+            Some("bf16 autocast not measured: this CPU has neither amx_bf16 nor avx512_bf16"),
+        )
+    }
+}
+
 /// Runs one workload in PyTorch: (median ms, peak RSS MB).
-fn torch_run(workload: &str, threads: usize, iters: usize) -> anyhow::Result<(f64, f64)> {
+fn torch_run(
+    workload: &str,
+    threads: usize,
+    iters: usize,
+    config: TorchConfig,
+) -> anyhow::Result<(f64, f64)> {
     let script =
         std::env::temp_dir().join(format!("rlrt_nn_torch_bench_{}.py", std::process::id()));
     std::fs::write(&script, TORCH_SCRIPT)?;
-    let out = Command::new("python3")
+    let out = Command::new(python())
         .arg(&script)
-        .args([workload, &threads.to_string(), &iters.to_string()])
+        .args([
+            workload,
+            &threads.to_string(),
+            &iters.to_string(),
+            config.name(),
+        ])
         .output();
     let _ = std::fs::remove_file(&script);
     let out = out?;
     anyhow::ensure!(
         out.status.success(),
-        "torch_bench.py failed: {}",
+        "torch_bench.py {workload} {} failed: {}",
+        config.name(),
         String::from_utf8_lossy(&out.stderr)
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -234,9 +301,12 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
         ),
         ("vae_train_step_b128", bench_vae_train, opts.iters, ""),
     ];
+    let (configs, bf16_note) = torch_configs();
     for (name, workload, iters, what) in workloads {
         let mut rust: Option<Measured> = None;
-        let mut reference: Result<((f64, f64), String), String> = Err(String::new());
+        // Per PyTorch configuration: the best round's (ms, peak MB), or why there is none.
+        let mut torch_best: Vec<Result<(f64, f64), String>> =
+            vec![Err(String::new()); configs.len()];
         for _ in 0..opts.rounds.max(1) {
             let m = workload(iters)?;
             rust = Some(match rust {
@@ -249,31 +319,52 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
                 },
                 None => m,
             });
-            reference = match &torch {
-                Ok(version) => match (torch_run(name, opts.threads, iters), &reference) {
-                    (Ok((ms, mb)), Ok(((best_ms, best_mb), _))) => {
-                        Ok(((ms.min(*best_ms), mb.max(*best_mb)), version.clone()))
+            for (best, &config) in torch_best.iter_mut().zip(&configs) {
+                if let Err(why) = &torch {
+                    *best = Err(why.clone());
+                    continue;
+                }
+                *best = match (torch_run(name, opts.threads, iters, config), &*best) {
+                    (Ok((ms, mb)), Ok((best_ms, best_mb))) => {
+                        Ok((ms.min(*best_ms), mb.max(*best_mb)))
                     }
-                    (Ok(r), Err(_)) => Ok((r, version.clone())),
+                    (Ok(r), Err(_)) => Ok(r),
                     (Err(e), _) => Err(format!("PyTorch run failed: {e}")),
-                },
-                Err(why) => Err(why.clone()),
-            };
+                };
+            }
         }
         let rust = rust.expect("at least one round");
-        let note = match &reference {
-            Ok((_, v)) => format!(
-                "{what}{} threads, best of {} round medians of {iters}; reference: PyTorch {v} CPU, same workload, run right after each round",
-                opts.threads, opts.rounds
+        let rounds = format!(
+            "{} threads, best of {} round medians of {iters}",
+            opts.threads, opts.rounds
+        );
+        // The reference is PyTorch's fastest f32 configuration.
+        let fastest = configs
+            .iter()
+            .zip(&torch_best)
+            .filter(|(c, _)| matches!(c, TorchConfig::F32 | TorchConfig::F32ChannelsLast))
+            .filter_map(|(c, r)| r.as_ref().ok().map(|r| (*c, *r)))
+            .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
+        let note = match (&torch, fastest) {
+            (Ok(v), Some((config, _))) => format!(
+                "{what}{rounds}; reference: PyTorch {v} CPU in its fastest f32 configuration here ({}), same workload, run right after each round{}",
+                config.name(),
+                bf16_note.map(|n| format!("; {n}")).unwrap_or_default()
             ),
-            Err(why) => format!("{what}{} threads, best of {} round medians of {iters}; no reference: {why}", opts.threads, opts.rounds),
+            (Ok(_), None) => format!(
+                "{what}{rounds}; no reference: {}",
+                torch_best
+                    .iter()
+                    .find_map(|r| r.as_ref().err().cloned())
+                    .unwrap_or_default()
+            ),
+            (Err(why), _) => format!("{what}{rounds}; no reference: {why}"),
         };
-        let ref_ms = reference.as_ref().ok().map(|((ms, _), _)| *ms);
         records.push(Measurement {
             metric: format!("{name}_ms"),
             value: rust.ms,
             unit: "ms",
-            reference: ref_ms,
+            reference: fastest.map(|(_, (ms, _))| ms),
             note: note.clone(),
         });
         if let Some(peak) = rust.peak_mb {
@@ -281,9 +372,26 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
                 metric: format!("{name}_peak_rss_mb"),
                 value: peak,
                 unit: "MB",
-                reference: reference.as_ref().ok().map(|((_, mb), _)| *mb),
+                reference: fastest.map(|(_, (_, mb))| mb),
                 note: format!("peak resident memory of the process during the workload; {note}"),
             });
+        }
+        // Every PyTorch configuration's own figure, the slower ones included, against rlrt's.
+        if let Ok(v) = &torch {
+            for (config, best) in configs.iter().zip(&torch_best) {
+                if let Ok((ms, _)) = best {
+                    records.push(Measurement {
+                        metric: format!("{name}_ms_vs_torch_{}", config.name()),
+                        value: rust.ms,
+                        unit: "ms",
+                        reference: Some(*ms),
+                        note: format!(
+                            "{what}{rounds}; reference: PyTorch {v} CPU, configuration {}",
+                            config.name()
+                        ),
+                    });
+                }
+            }
         }
     }
     Ok(records)
