@@ -94,6 +94,55 @@ fn an_interrupted_rotation_is_recovered_not_restarted() {
     assert_same_tables(&part, &full);
 }
 
+/// `cp -r from to`.
+fn copy_dir(from: &Path, to: &Path) {
+    let ok = Command::new("cp")
+        .arg("-r")
+        .arg(from)
+        .arg(to)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+}
+
+#[test]
+fn every_kill_point_of_the_rotation_leaves_a_checkpoint_that_resume_uses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join("full");
+    full_run(&full);
+    // The states a kill leaves, in the order `save` passes through them (the case after the
+    // first rename is the test above): a partial new checkpoint beside the current one; a
+    // complete new one beside it; the new one in place with the old one not yet removed.
+    type Plant = fn(&Path);
+    let states: [(&str, Plant); 3] = [
+        ("while writing checkpoint.tmp", |stage| {
+            copy_dir(&stage.join("checkpoint"), &stage.join("checkpoint.tmp"));
+            std::fs::remove_file(stage.join("checkpoint.tmp/runner.json")).unwrap();
+        }),
+        ("before the first rename", |stage| {
+            copy_dir(&stage.join("checkpoint"), &stage.join("checkpoint.tmp"));
+        }),
+        ("before checkpoint.old is removed", |stage| {
+            copy_dir(&stage.join("checkpoint"), &stage.join("checkpoint.old"));
+        }),
+    ];
+    for (i, (when, plant)) in states.into_iter().enumerate() {
+        let part = tmp.path().join(format!("part{i}"));
+        let stage = interrupted_run(&part, &tmp.path().join(format!("cache{i}")));
+        plant(&stage);
+        let before = std::fs::read_to_string(stage.join("episodes.csv")).unwrap();
+        let o = resume(&part);
+        assert!(o.status.success(), "killed {when}: {:?}", text(&o));
+        let after = std::fs::read_to_string(stage.join("episodes.csv")).unwrap();
+        assert!(after.starts_with(&before), "killed {when}: rows rewritten");
+        assert_same_tables(&part, &full);
+        assert!(
+            !stage.join("checkpoint.tmp").exists() && !stage.join("checkpoint.old").exists(),
+            "killed {when}: the next checkpoint leaves no leftovers"
+        );
+    }
+}
+
 #[test]
 fn a_damaged_or_edited_checkpoint_is_refused_and_nothing_is_lost() {
     let tmp = tempfile::tempdir().unwrap();

@@ -691,3 +691,30 @@ fn a_run_never_writes_into_a_folder_that_holds_other_files() {
     ]);
     assert!(o.status.success(), "{:?}", text(&o));
 }
+
+#[test]
+fn a_damaged_run_ron_on_resume_is_blamed_on_run_ron_not_on_the_original_scenario() {
+    let (dir, path) = scenario_file(GOOD);
+    let out = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    std::fs::remove_file(out.join("train/status.json")).unwrap();
+    let run_ron = out.join("run.ron");
+    let damaged = std::fs::read_to_string(&run_ron)
+        .unwrap()
+        .replace("checkpoint_every: 10", "checkpoint_every: ten");
+    std::fs::write(&run_ron, damaged).unwrap();
+    let o = rlrt(&["run", "--resume", out.to_str().unwrap()]);
+    let at = format!("{}:", run_ron.display());
+    assert_user_error(&o, &[&at, "checkpoint_every"]);
+    let (_, err) = text(&o);
+    assert!(
+        !err.contains(&format!("{}:", path.display())),
+        "the original scenario is not blamed:\n{err}"
+    );
+}

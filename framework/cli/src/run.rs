@@ -176,7 +176,7 @@ fn open_run_ron(dir: &Path) -> Result<(Session, PathBuf)> {
         .map(PathBuf::from)
         .filter(|p| p.exists())
         .unwrap_or(run_ron.clone());
-    let s = session::open_text(&origin, text)
+    let s = session::open_copy(&run_ron, &origin, text)
         .with_context(|| format!("reading {}", run_ron.display()))?;
     Ok((s, origin))
 }

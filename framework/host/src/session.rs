@@ -218,12 +218,28 @@ pub fn open_text_cached(
     text: String,
     cache: &mut PluginCache,
 ) -> anyhow::Result<Session> {
+    open_with_plugin_base(path, path, text, cache)
+}
+
+/// Like [`open_text`] for a copy of a scenario kept elsewhere (a run directory's `run.ron`):
+/// errors name `path`, while relative `plugin_paths` resolve against the original file
+/// `plugin_base`, as they did when the copy was made.
+pub fn open_copy(path: &Path, plugin_base: &Path, text: String) -> anyhow::Result<Session> {
+    open_with_plugin_base(path, plugin_base, text, &mut PluginCache::default())
+}
+
+fn open_with_plugin_base(
+    path: &Path,
+    plugin_base: &Path,
+    text: String,
+    cache: &mut PluginCache,
+) -> anyhow::Result<Session> {
     let text = match strip_bom(&text) {
         stripped if stripped.len() < text.len() => stripped.to_string(),
         _ => text,
     };
     let header = scenario::read_header(path, &text)?;
-    let dirs = scenario::plugin_dirs(path, &header);
+    let dirs = scenario::plugin_dirs(plugin_base, &header);
     let key = (header.plugins.clone(), dirs.clone());
     let (plugins, registry) = match cache.loaded.get(&key) {
         Some(hit) => hit.clone(),
