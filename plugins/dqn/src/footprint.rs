@@ -13,49 +13,10 @@ const PARAM_COPIES: u128 = 5;
 /// Copies of every layer output per batch row in a learning step.
 const ACTIVATION_COPIES: u128 = 3;
 
-/// `(parameters, output elements per batch row)` of each layer of `spec`.
-fn layers(spec: &QNetSpec) -> Vec<(u128, u128)> {
-    match spec {
-        QNetSpec::NatureCnn {
-            channels,
-            height,
-            width,
-            n_actions,
-        } => {
-            let out = |size: usize, k: usize, s: usize| size.saturating_sub(k) / s + 1;
-            let (h1, w1) = (out(*height, 8, 4), out(*width, 8, 4));
-            let (h2, w2) = (out(h1, 4, 2), out(w1, 4, 2));
-            let (h3, w3) = (out(h2, 3, 1), out(w2, 3, 1));
-            let (c, n) = (*channels as u128, *n_actions as u128);
-            let flat = 64 * (h3 * w3) as u128;
-            vec![
-                (c * 32 * 64 + 32, 32 * (h1 * w1) as u128),
-                (32 * 64 * 16 + 64, 64 * (h2 * w2) as u128),
-                (64 * 64 * 9 + 64, flat),
-                (flat * 512 + 512, 512),
-                (512 * n + n, n),
-            ]
-        }
-        QNetSpec::Mlp {
-            inputs,
-            hidden,
-            n_actions,
-        } => {
-            let mut v = Vec::new();
-            let mut width = *inputs as u128;
-            for &h in hidden.iter().chain(std::iter::once(n_actions)) {
-                let h = h as u128;
-                v.push((width * h + h, h));
-                width = h;
-            }
-            v
-        }
-    }
-}
-
 /// Bytes the networks of `spec` need for learning steps of `batch_size` rows (a lower bound).
 pub fn network_bytes(spec: &QNetSpec, batch_size: usize) -> u128 {
-    let (params, outputs) = layers(spec)
+    let (params, outputs) = spec
+        .layer_sizes()
         .into_iter()
         .fold((0u128, 0u128), |(p, o), (lp, lo)| (p + lp, o + lo));
     4 * (PARAM_COPIES * params + ACTIVATION_COPIES * batch_size as u128 * outputs)
@@ -144,7 +105,7 @@ mod tests {
     #[test]
     fn the_nature_cnn_on_96_pixel_stacks_has_its_known_parameter_count() {
         let spec = QNetSpec::nature_cnn(5);
-        let params: u128 = layers(&spec).iter().map(|l| l.0).sum();
+        let params: u128 = spec.layer_sizes().iter().map(|l| l.0).sum();
         // 8192+32, 32768+64, 36864+64, 4096·512+512, 512·5+5 (8×8 positions after conv3).
         assert_eq!(params, 8224 + 32832 + 36928 + 2_097_664 + 2565);
     }

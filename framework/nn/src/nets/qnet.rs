@@ -51,6 +51,47 @@ impl QNetSpec {
         }
     }
 
+    /// `(parameters, output elements per batch row)` of each layer, computed from the spec alone
+    /// (nothing is allocated), for memory estimates before a network is built.
+    pub fn layer_sizes(&self) -> Vec<(u128, u128)> {
+        match self {
+            QNetSpec::NatureCnn {
+                channels,
+                height,
+                width,
+                n_actions,
+            } => {
+                let out = |size: usize, k: usize, s: usize| size.saturating_sub(k) / s + 1;
+                let (h1, w1) = (out(*height, 8, 4), out(*width, 8, 4));
+                let (h2, w2) = (out(h1, 4, 2), out(w1, 4, 2));
+                let (h3, w3) = (out(h2, 3, 1), out(w2, 3, 1));
+                let (c, n) = (*channels as u128, *n_actions as u128);
+                let flat = 64 * (h3 * w3) as u128;
+                vec![
+                    (c * 32 * 64 + 32, 32 * (h1 * w1) as u128),
+                    (32 * 64 * 16 + 64, 64 * (h2 * w2) as u128),
+                    (64 * 64 * 9 + 64, flat),
+                    (flat * 512 + 512, 512),
+                    (512 * n + n, n),
+                ]
+            }
+            QNetSpec::Mlp {
+                inputs,
+                hidden,
+                n_actions,
+            } => {
+                let mut v = Vec::new();
+                let mut width = *inputs as u128;
+                for &h in hidden.iter().chain(std::iter::once(n_actions)) {
+                    let h = h as u128;
+                    v.push((width * h + h, h));
+                    width = h;
+                }
+                v
+            }
+        }
+    }
+
     /// Number of actions.
     pub fn n_actions(&self) -> usize {
         match self {
@@ -207,4 +248,43 @@ pub fn argmax(values: &[f32]) -> usize {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layer_sizes_count_the_parameters_the_built_network_has() {
+        let specs = [
+            QNetSpec::nature_cnn(20),
+            QNetSpec::NatureCnn {
+                channels: 3,
+                height: 64,
+                width: 80,
+                n_actions: 5,
+            },
+            QNetSpec::Mlp {
+                inputs: 7,
+                hidden: vec![16, 9],
+                n_actions: 3,
+            },
+        ];
+        for spec in specs {
+            let built: usize = QNetwork::new(&spec, 0)
+                .unwrap()
+                .params()
+                .iter()
+                .map(|p| p.len())
+                .sum();
+            let sizes = spec.layer_sizes();
+            let counted: u128 = sizes.iter().map(|l| l.0).sum();
+            assert_eq!(counted, built as u128, "{spec:?}");
+            assert_eq!(
+                sizes.last().unwrap().1,
+                spec.n_actions() as u128,
+                "{spec:?}"
+            );
+        }
+    }
 }
