@@ -423,13 +423,7 @@ fn ctrl_c_checkpoints_and_resume_continues_without_lost_or_duplicated_rows() {
 fn step_and_wall_time_budgets_stop_the_stage_and_say_why() {
     let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "Steps(1000)"));
     let out = dir.path().join("steps");
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &out);
     let rows = csv_without_time(&out.join("train/episodes.csv"));
     assert_eq!(
         rows.last().unwrap()[1],
@@ -443,13 +437,7 @@ fn step_and_wall_time_budgets_stop_the_stage_and_say_why() {
 
     let (dir, path) = scenario_file(&GOOD.replace("Episodes(30)", "WallTime(0.5)"));
     let out = dir.path().join("time");
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &out);
     let status: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();
     let wall = status["wall_time_s"].as_f64().unwrap();
@@ -475,13 +463,7 @@ Scenario(
 fn wall_time_of_caps_a_stage_at_an_earlier_stage_s_time_in_its_own_env() {
     let (dir, path) = scenario_file(CAPPED);
     let out = dir.path().join("run");
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &out);
     let status = |stage: &str| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(out.join(stage).join("status.json")).unwrap())
             .unwrap()
@@ -683,26 +665,14 @@ fn a_run_never_writes_into_a_folder_that_holds_other_files() {
     // An empty folder is fine.
     let empty = dir.path().join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        empty.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &empty);
 }
 
 #[test]
 fn a_damaged_run_ron_on_resume_is_blamed_on_run_ron_not_on_the_original_scenario() {
     let (dir, path) = scenario_file(GOOD);
     let out = dir.path().join("run");
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &out);
     std::fs::remove_file(out.join("train/status.json")).unwrap();
     let run_ron = out.join("run.ron");
     let damaged = std::fs::read_to_string(&run_ron)

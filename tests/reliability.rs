@@ -282,13 +282,7 @@ Scenario(
 fn a_zero_byte_episodes_csv_left_by_a_full_disk_is_an_error_that_names_the_file_and_the_fix() {
     let (dir, path) = scenario_file(SMALL);
     let run = dir.path().join("run");
-    let o = rlrt(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    run_ok(&path, &run);
     std::fs::remove_file(run.join("train/status.json")).unwrap();
     let ron = std::fs::read_to_string(run.join("run.ron"))
         .unwrap()

@@ -152,3 +152,14 @@ pub fn wait_for_rows(csv: &Path, rows: usize) {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// `rlrt run SCENARIO --out OUT`, asserting success.
+pub fn run_ok(scenario: &Path, out: &Path) {
+    let o = rlrt(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
