@@ -230,6 +230,17 @@ fn planted_symlinks_are_not_followed() {
         .file_type()
         .is_symlink());
 
+    // A table that is a symlink is refused, its target left alone.
+    let table = stage.join("episodes.csv");
+    let copy = tmp.path().join("episodes-copy.csv");
+    std::fs::rename(&table, &copy).unwrap();
+    let kept = std::fs::read_to_string(&copy).unwrap();
+    std::os::unix::fs::symlink(&copy, &table).unwrap();
+    std::fs::remove_file(stage.join("status.json")).unwrap();
+    let o = resume(&part);
+    assert_user_error(&o, &["is a symlink", table.to_str().unwrap()]);
+    assert_eq!(std::fs::read_to_string(&copy).unwrap(), kept);
+
     // A stage folder that is a symlink is refused.
     let part = tmp.path().join("part2");
     let stage = interrupted_run(&part, &tmp.path().join("cache2"));

@@ -53,6 +53,7 @@ impl Writer {
             shape.len() <= 4,
             "datasets hold at most 4-dimensional observations, got {shape:?}"
         );
+        crate::files::refuse_symlink(path)?;
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut out = BufWriter::with_capacity(1 << 20, file);
         out.write_all(&header(*dtype, shape, 0))

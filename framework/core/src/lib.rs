@@ -17,6 +17,7 @@ pub mod context;
 pub mod dataset;
 pub mod diagnose;
 pub mod env;
+pub mod files;
 pub mod guard;
 pub mod memory;
 pub mod metrics;

@@ -76,6 +76,7 @@ impl MetricsTable {
     pub fn open(path: &Path, columns: &[&str]) -> Result<MetricsTable> {
         let header = columns.join(",");
         let mut rows = 0;
+        crate::files::refuse_symlink(path)?;
         let existing = match std::fs::read(path) {
             Ok(bytes) => Some(bytes),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,

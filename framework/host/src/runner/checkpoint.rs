@@ -222,6 +222,7 @@ fn table_rows(dir: &Path) -> Result<BTreeMap<String, u64>> {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if name.ends_with(".csv") {
+            rlrt_core::files::refuse_symlink(&e.path())?;
             let text = std::fs::read_to_string(e.path())
                 .with_context(|| format!("reading {}", e.path().display()))?;
             rows.insert(name, text.lines().count().saturating_sub(1) as u64);
@@ -236,6 +237,7 @@ fn table_rows(dir: &Path) -> Result<BTreeMap<String, u64>> {
 fn truncate_tables(dir: &Path, tables: &BTreeMap<String, u64>) -> Result<()> {
     for (name, &rows) in tables {
         let path = dir.join(name);
+        rlrt_core::files::refuse_symlink(&path)?;
         let text = match std::fs::read_to_string(&path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound && rows == 0 => continue,

@@ -86,7 +86,7 @@ pub fn run_repetition(
     let mut statuses = Vec::new();
     for (index, stage) in scenario.stages.iter().enumerate() {
         let stage_dir = dir.join(stage.name());
-        refuse_symlink(&stage_dir)?;
+        rlrt_core::files::refuse_symlink(&stage_dir)?;
         if let Some(done) = read_status(&stage_dir)?.filter(|s| s.completed) {
             tracing::info!(stage = stage.name(), "already completed, skipped");
             statuses.push(done);
@@ -172,17 +172,6 @@ fn read_status(stage_dir: &Path) -> Result<Option<StageStatus>> {
     Ok(Some(
         serde_json::from_str(&text).with_context(|| format!("{} is damaged", p.display()))?,
     ))
-}
-
-/// A stage folder that is a symlink would send the stage's files elsewhere: refused.
-fn refuse_symlink(stage_dir: &Path) -> Result<()> {
-    if std::fs::symlink_metadata(stage_dir).is_ok_and(|m| m.file_type().is_symlink()) {
-        anyhow::bail!(
-            "{} is a symlink; rlrt writes a stage only into a folder of the run directory: remove the link",
-            stage_dir.display()
-        );
-    }
-    Ok(())
 }
 
 /// A stage's progress, forwarded to [`Events`].
