@@ -19,7 +19,10 @@ def test_check_env_carracing(actions, variant):
     assert env.observation_space == gym.spaces.Box(0, 255, (96, 96, 3), np.uint8)
     n = {"Continuous": None, "Gymnasium5": 5, "Paper20": 20}[actions]
     if n is None:
-        assert env.action_space.shape == (3,) and env.action_space.dtype == np.float32
+        steer_gas_brake = gym.spaces.Box(
+            np.array([-1, 0, 0], np.float32), np.array([1, 1, 1], np.float32), dtype=np.float32
+        )
+        assert env.action_space == steer_gas_brake
     else:
         assert env.action_space == gym.spaces.Discrete(n)
 

@@ -38,6 +38,7 @@ def frame_diff(a, b):
 def test_matches_gymnasium(seed):
     ours = rlrt.make("CarRacing(actions: Continuous)")
     theirs = gym.make("CarRacing-v3")
+    assert ours.action_space == theirs.action_space
     o_ours, info = ours.reset(seed=seed)
     o_theirs, _ = theirs.reset(seed=seed)
     assert info["tiles_total"] == len(theirs.unwrapped.track)

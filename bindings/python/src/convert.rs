@@ -9,7 +9,8 @@ use pyo3::IntoPyObjectExt;
 use rlrt_core::{Action, DType, Info, Obs, ObsData, Space};
 
 /// A space as a dict: `{"kind": "discrete", "n": n}` or
-/// `{"kind": "box", "dtype": "uint8"|"float32", "shape": (...), "low": x, "high": y}`.
+/// `{"kind": "box", "dtype": "uint8"|"float32", "shape": (...), "low": x, "high": y}`, where `low`
+/// and `high` are lists (one per element, row-major) when the elements' bounds differ.
 pub fn space<'py>(py: Python<'py>, space: &Space) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     match space {
@@ -22,6 +23,7 @@ pub fn space<'py>(py: Python<'py>, space: &Space) -> PyResult<Bound<'py, PyDict>
             shape,
             low,
             high,
+            elementwise,
         } => {
             d.set_item("kind", "box")?;
             d.set_item(
@@ -32,8 +34,16 @@ pub fn space<'py>(py: Python<'py>, space: &Space) -> PyResult<Bound<'py, PyDict>
                 },
             )?;
             d.set_item("shape", pyo3::types::PyTuple::new(py, shape)?)?;
-            d.set_item("low", *low)?;
-            d.set_item("high", *high)?;
+            match elementwise {
+                Some(b) => {
+                    d.set_item("low", b.low.clone())?;
+                    d.set_item("high", b.high.clone())?;
+                }
+                None => {
+                    d.set_item("low", *low)?;
+                    d.set_item("high", *high)?;
+                }
+            }
         }
     }
     Ok(d)

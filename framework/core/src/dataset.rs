@@ -224,12 +224,7 @@ mod tests {
     #[test]
     fn a_full_disk_is_an_error_that_names_the_dataset() {
         // Every write to /dev/full fails with "No space left on device".
-        let space = Space::Box {
-            dtype: DType::U8,
-            shape: vec![2],
-            low: 0.0,
-            high: 255.0,
-        };
+        let space = Space::pixels(&[2]);
         let path = Path::new("/dev/full");
         let mut w = Writer::create(path, &space, 1).unwrap();
         w.push(&Obs::u8(&[2], vec![1, 2])).unwrap();

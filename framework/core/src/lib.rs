@@ -41,7 +41,7 @@ pub use env::{Env, Info, Step};
 pub use obs::{Action, Obs, ObsData};
 pub use registry::{Kind, Registrar, Registry};
 pub use shaper::{ShapeInput, Shaper};
-pub use space::{DType, Space};
+pub use space::{DType, ElementBounds, Space};
 
 /// Errors cross the plugin boundary as `anyhow::Error`.
 pub type Error = anyhow::Error;

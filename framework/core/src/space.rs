@@ -26,7 +26,21 @@ pub enum Space {
         low: f32,
         /// Upper bound of every element.
         high: f32,
+        /// Each element's own bounds, where they differ between elements (as Gymnasium's
+        /// CarRacing steer in `[-1, 1]`, gas and brake in `[0, 1]`); they lie within
+        /// `[low, high]`. `None`: every element's bounds are `[low, high]`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        elementwise: Option<ElementBounds>,
     },
+}
+
+/// Per-element bounds of a [`Space::Box`], row-major, one per element.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ElementBounds {
+    /// Lower bound of each element.
+    pub low: Vec<f32>,
+    /// Upper bound of each element.
+    pub high: Vec<f32>,
 }
 
 impl Space {
@@ -37,6 +51,7 @@ impl Space {
             shape: shape.to_vec(),
             low: 0.0,
             high: 255.0,
+            elementwise: None,
         }
     }
 
@@ -47,6 +62,22 @@ impl Space {
             shape: shape.to_vec(),
             low: f32::NEG_INFINITY,
             high: f32::INFINITY,
+            elementwise: None,
+        }
+    }
+
+    /// The bounds of every element of a `Box`, row-major (`None` for `Discrete`).
+    pub fn element_bounds(&self) -> Option<ElementBounds> {
+        match self {
+            Space::Discrete(_) => None,
+            Space::Box {
+                elementwise: Some(b),
+                ..
+            } => Some(b.clone()),
+            Space::Box { low, high, .. } => Some(ElementBounds {
+                low: vec![*low; self.numel()],
+                high: vec![*high; self.numel()],
+            }),
         }
     }
 
@@ -69,5 +100,36 @@ impl Space {
             Space::Discrete(n) => Some(*n),
             Space::Box { .. } => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wrappers::{FrameStack, ObservationTransform};
+
+    #[test]
+    fn element_bounds_are_each_elements_own_or_the_common_ones() {
+        let common = Space::vector(&[2, 2]);
+        let b = common.element_bounds().unwrap();
+        assert_eq!(b.low, vec![f32::NEG_INFINITY; 4]);
+        assert_eq!(b.high, vec![f32::INFINITY; 4]);
+        let own = Space::Box {
+            dtype: DType::F32,
+            shape: vec![3],
+            low: -1.0,
+            high: 1.0,
+            elementwise: Some(ElementBounds {
+                low: vec![-1.0, 0.0, 0.0],
+                high: vec![1.0, 1.0, 1.0],
+            }),
+        };
+        assert_eq!(own.element_bounds().unwrap().low, vec![-1.0, 0.0, 0.0]);
+        assert_eq!(Space::Discrete(3).element_bounds(), None);
+        // A stack of two repeats each frame's bounds.
+        let stacked = FrameStack::new(2).unwrap().output_space(&own).unwrap();
+        let b = stacked.element_bounds().unwrap();
+        assert_eq!(b.low, vec![-1.0, 0.0, 0.0, -1.0, 0.0, 0.0]);
+        assert_eq!(stacked.shape(), &[2, 3]);
     }
 }

@@ -469,11 +469,16 @@ impl Env for CarRacing {
 
     fn action_space(&self) -> Space {
         match self.config.actions.table() {
+            // Gymnasium's bounds: steer in [-1, 1], gas and brake in [0, 1].
             None => Space::Box {
                 dtype: rlrt_core::DType::F32,
                 shape: vec![3],
                 low: -1.0,
                 high: 1.0,
+                elementwise: Some(rlrt_core::ElementBounds {
+                    low: vec![-1.0, 0.0, 0.0],
+                    high: vec![1.0, 1.0, 1.0],
+                }),
             },
             Some(t) => Space::Discrete(t.len()),
         }

@@ -53,11 +53,15 @@ impl Agent for RandomAgent {
     fn act(&mut self, _obs: &Obs, _mode: ActMode) -> rlrt_core::Result<Action> {
         Ok(match &self.space {
             Space::Discrete(n) => Action::Discrete(self.rng.gen_range(0..*n)),
-            Space::Box {
-                shape, low, high, ..
-            } => {
-                let n: usize = shape.iter().product();
-                Action::Continuous((0..n).map(|_| self.rng.gen_range(*low..=*high)).collect())
+            Space::Box { .. } => {
+                let b = self.space.element_bounds().expect("a Box has bounds");
+                Action::Continuous(
+                    b.low
+                        .iter()
+                        .zip(&b.high)
+                        .map(|(lo, hi)| self.rng.gen_range(*lo..=*hi))
+                        .collect(),
+                )
             }
         })
     }

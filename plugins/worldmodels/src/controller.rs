@@ -123,6 +123,7 @@ mod tests {
                 shape: vec![3],
                 low: -1.0,
                 high: 1.0,
+                elementwise: None,
             })
             .unwrap(),
         };

@@ -54,6 +54,7 @@ impl ObservationTransform for FrameStack {
                 shape,
                 low,
                 high,
+                elementwise,
             } => {
                 let mut stacked = vec![self.k];
                 stacked.extend_from_slice(shape);
@@ -62,6 +63,11 @@ impl ObservationTransform for FrameStack {
                     shape: stacked,
                     low: *low,
                     high: *high,
+                    // Every frame of the stack has the bounds of one frame.
+                    elementwise: elementwise.as_ref().map(|b| crate::space::ElementBounds {
+                        low: b.low.repeat(self.k),
+                        high: b.high.repeat(self.k),
+                    }),
                 })
             }
             Space::Discrete(_) => bail!("FrameStack needs Box observations, got {input:?}"),
