@@ -100,7 +100,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
                     .with_context(|| format!("the scenario has no Train stage named `{stage}`"))?;
                 let dir = run.join(stage);
                 let ctx = BuildContext {
-                    seed: seed::stage_seed(scenario.seed, index),
+                    seed: scenario.stage_seed(scenario.seed, index),
                     stage_dir: &dir,
                     artifacts: &artifacts,
                     progress: &NoProgress,

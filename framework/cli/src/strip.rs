@@ -10,7 +10,7 @@ use rlrt_core::context::NoProgress;
 use rlrt_core::{ActMode, BuildContext, Obs, ObsData, ShapeInput, ShaperContext};
 use rlrt_host::runner::{Pipeline, RunArtifacts};
 use rlrt_host::scenario::Stage;
-use rlrt_host::{scenario, seed, session};
+use rlrt_host::{scenario, session};
 use rlrt_report::strip::{shaping_strip, StripFrame};
 use std::path::Path;
 
@@ -48,7 +48,7 @@ pub fn write(
     // The shaper writes its own log (shaping.csv) into its stage directory: give it a scratch one.
     let scratch = tempfile::tempdir()?;
     let ctx = BuildContext {
-        seed: seed::stage_seed(rep_seed, index),
+        seed: scenario.stage_seed(rep_seed, index),
         stage_dir: scratch.path(),
         artifacts: &artifacts,
         progress: &NoProgress,

@@ -85,11 +85,18 @@ impl Cache {
 
     /// The key of stage `index` of `scenario` run with `seed`: 64 hex digits.
     pub fn key(&self, scenario: &Scenario, seed: u64, index: usize) -> Result<String> {
+        let stage = &scenario.stages[index];
         let mut text = format!(
-            "{}seed {seed}\nenv {}\n",
+            "{}seed {}\nenv {}\n",
             self.salt,
+            scenario.cache_seed(seed, index),
             scenario::to_ron(&scenario.env)?
         );
+        // Only stages that draw another stage's stream or are shared name their stream: the key
+        // of any other stage depends on its seed and the text of the stages up to it alone.
+        if stage.seed_from().is_some() || stage.shared() {
+            text += &format!("stream {}\n", scenario.stage_seed(seed, index));
+        }
         for stage in &scenario.stages[..=index] {
             text += &scenario::to_ron(stage)?;
         }

@@ -82,6 +82,24 @@ impl Stage {
         }
     }
 
+    /// The stage whose random streams this stage draws (`seed_from`), if not its own.
+    pub fn seed_from(&self) -> Option<&str> {
+        match self {
+            Stage::Train(s) => s.seed_from.as_deref(),
+            Stage::Collect(s) => s.seed_from.as_deref(),
+            Stage::Fit(s) => s.seed_from.as_deref(),
+        }
+    }
+
+    /// Whether the stage is computed once for all repetitions (`shared: true`).
+    pub fn shared(&self) -> bool {
+        match self {
+            Stage::Train(s) => s.shared,
+            Stage::Collect(s) => s.shared,
+            Stage::Fit(s) => s.shared,
+        }
+    }
+
     /// The stage's name (its directory in the run).
     pub fn name(&self) -> &str {
         match self {
@@ -134,6 +152,20 @@ impl Default for Eval {
 pub struct TrainStage {
     /// Stage name.
     pub name: String,
+    /// Draw the random streams of the named stage instead of this stage's own: network
+    /// initialisation, warm-up and exploration draws, replay samples and episode seeds (tracks)
+    /// then equal that stage's, so two arms differ only by their settings (common random
+    /// numbers). `Train(name: "dqn", seed_from: "lpsa", ...)` pairs an unshaped DQN with the
+    /// shaped one. Default: none (the stage's own stream, derived from its index).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed_from: Option<String>,
+    /// Compute this stage once for every repetition: it is seeded from the scenario's `seed`,
+    /// not the repetition's, so all repetitions build the same stage and the artifact cache
+    /// builds it once. Only stages that read nothing but other shared stages may be shared
+    /// (e.g. `frames`, `vae`, `abstract`: one abstraction for all seeds; results are then
+    /// conditional on it). Default `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shared: bool,
     /// This stage's own env, in place of the scenario's (e.g. World Models without the early
     /// termination the other agents have).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -180,6 +212,20 @@ pub enum CollectPolicy {
 pub struct CollectStage {
     /// Stage name.
     pub name: String,
+    /// Draw the random streams of the named stage instead of this stage's own: network
+    /// initialisation, warm-up and exploration draws, replay samples and episode seeds (tracks)
+    /// then equal that stage's, so two arms differ only by their settings (common random
+    /// numbers). `Train(name: "dqn", seed_from: "lpsa", ...)` pairs an unshaped DQN with the
+    /// shaped one. Default: none (the stage's own stream, derived from its index).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed_from: Option<String>,
+    /// Compute this stage once for every repetition: it is seeded from the scenario's `seed`,
+    /// not the repetition's, so all repetitions build the same stage and the artifact cache
+    /// builds it once. Only stages that read nothing but other shared stages may be shared
+    /// (e.g. `frames`, `vae`, `abstract`: one abstraction for all seeds; results are then
+    /// conditional on it). Default `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shared: bool,
     /// This stage's own env, in place of the scenario's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub env: Option<Component<dyn EnvConfig>>,
@@ -207,6 +253,20 @@ fn random_policy() -> CollectPolicy {
 pub struct FitStage {
     /// Stage name.
     pub name: String,
+    /// Draw the random streams of the named stage instead of this stage's own: network
+    /// initialisation, warm-up and exploration draws, replay samples and episode seeds (tracks)
+    /// then equal that stage's, so two arms differ only by their settings (common random
+    /// numbers). `Train(name: "dqn", seed_from: "lpsa", ...)` pairs an unshaped DQN with the
+    /// shaped one. Default: none (the stage's own stream, derived from its index).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed_from: Option<String>,
+    /// Compute this stage once for every repetition: it is seeded from the scenario's `seed`,
+    /// not the repetition's, so all repetitions build the same stage and the artifact cache
+    /// builds it once. Only stages that read nothing but other shared stages may be shared
+    /// (e.g. `frames`, `vae`, `abstract`: one abstraction for all seeds; results are then
+    /// conditional on it). Default `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shared: bool,
     /// The `Collect` stage whose dataset to fit on.
     pub data: String,
     /// The abstraction to fit.
@@ -404,6 +464,61 @@ impl Scenario {
                     _ => {}
                 }
             }
+            if let Some(source) = stage.seed_from() {
+                match self.stages.iter().find(|s| s.name() == source) {
+                    None => {
+                        return fail(format!(
+                            "stage `{name}`: `seed_from: \"{source}\"` names no stage of this scenario (stages: {})",
+                            self.stages.iter().map(|s| format!("`{}`", s.name())).collect::<Vec<_>>().join(", ")
+                        ));
+                    }
+                    Some(s) if s.name() == name => {
+                        return fail(format!(
+                            "stage `{name}`: `seed_from` names the stage itself; leave it out to use the stage's own streams"
+                        ));
+                    }
+                    Some(s) if s.kind() != stage.kind() => {
+                        return fail(format!(
+                            "stage `{name}`: `seed_from: \"{source}\"` must name another {} stage; `{source}` is a {} stage",
+                            stage.kind().label(),
+                            s.kind().label()
+                        ));
+                    }
+                    Some(s) if s.seed_from().is_some() => {
+                        return fail(format!(
+                            "stage `{name}`: `seed_from: \"{source}\"` names a stage that itself draws the streams of `{}`: name `{}` directly",
+                            s.seed_from().unwrap_or_default(),
+                            s.seed_from().unwrap_or_default()
+                        ));
+                    }
+                    Some(_) => {}
+                }
+            }
+            if stage.shared() {
+                let mut reads: Vec<String> = self
+                    .stage_refs(stage)
+                    .into_iter()
+                    .flat_map(|(_, refs)| refs.into_iter().map(|r| r.stage))
+                    .collect();
+                match stage {
+                    Stage::Fit(f) => reads.push(f.data.clone()),
+                    Stage::Train(t) => {
+                        if let Budget::WallTimeOf(other) = &t.budget {
+                            reads.push(other.clone());
+                        }
+                    }
+                    Stage::Collect(_) => {}
+                }
+                if let Some(r) = reads.iter().find(|r| {
+                    self.stages
+                        .iter()
+                        .any(|s| s.name() == r.as_str() && !s.shared())
+                }) {
+                    return fail(format!(
+                        "stage `{name}` is `shared: true` but reads stage `{r}`, which differs between repetitions: add `shared: true` to `{r}` too, or remove it here"
+                    ));
+                }
+            }
             seen.insert(name, stage.kind());
         }
         Ok(())
@@ -431,6 +546,29 @@ impl Scenario {
             Stage::Fit(f) => out.push((f.model.name, f.model.stage_refs())),
         }
         out
+    }
+
+    /// The seed of stage `index` in the repetition seeded `rep_seed`: derived from the
+    /// scenario's `seed` for a `shared` stage, else from `rep_seed`, at the index of the stage
+    /// named by `seed_from`, else at its own index. Every random stream of the stage starts here.
+    pub fn stage_seed(&self, rep_seed: u64, index: usize) -> u64 {
+        let stage = &self.stages[index];
+        let base = if stage.shared() { self.seed } else { rep_seed };
+        let source = stage
+            .seed_from()
+            .and_then(|name| self.stages.iter().position(|s| s.name() == name))
+            .unwrap_or(index);
+        crate::seed::stage_seed(base, source)
+    }
+
+    /// The repetition seed that identifies stage `index` in the artifact cache: the scenario's
+    /// `seed` for a `shared` stage (every repetition builds the same one), else `rep_seed`.
+    pub fn cache_seed(&self, rep_seed: u64, index: usize) -> u64 {
+        if self.stages[index].shared() {
+            self.seed
+        } else {
+            rep_seed
+        }
     }
 
     /// The env a stage acts in: its own `env` if it has one, else the scenario's.

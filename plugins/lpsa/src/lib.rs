@@ -19,6 +19,7 @@
 //! - [`shaper::Lpsa`]: the shaper; each state's potential is computed once (Φ(s') of one step is
 //!   Φ(s) of the next) and each episode's total shaping is logged to `shaping.csv`.
 
+pub mod form;
 pub mod shaper;
 pub mod view;
 
@@ -26,6 +27,7 @@ use rlrt_core::anyhow::{bail, Context};
 use rlrt_core::{Registrar, ShaperConfig, ShaperContext, StageKind, StageRef, Validate};
 use serde::{Deserialize, Serialize};
 
+pub use form::ShapingForm;
 pub use shaper::{shaping_reward, Lpsa};
 pub use view::AbstractView;
 
@@ -47,6 +49,9 @@ pub struct LpsaConfig {
     pub frame_stack: usize,
     /// Write `shaping.csv` (one row per episode) into the stage directory. Default `true`.
     pub log: bool,
+    /// How `F` is formed from the potential: `Potential` (`γ·Φ(s') − Φ(s)`, the default) or
+    /// `Paper` (`γ·(Φ(s') − Φ(s))`, the paper's §5.3); see [`ShapingForm`].
+    pub form: ShapingForm,
 }
 
 impl Default for LpsaConfig {
@@ -58,6 +63,7 @@ impl Default for LpsaConfig {
             gamma: None,
             frame_stack: 4,
             log: true,
+            form: ShapingForm::Potential,
         }
     }
 }
@@ -122,15 +128,12 @@ impl ShaperConfig for LpsaConfig {
             gamma,
             abstraction = %self.abstraction,
             values = %self.values,
+            form = ?self.form,
             "LPSA shaper ready"
         );
-        Ok(Box::new(Lpsa::new(
-            self.omega,
-            gamma,
-            view,
-            values,
-            log.as_deref(),
-        )?))
+        Ok(Box::new(
+            Lpsa::new(self.omega, gamma, view, values, log.as_deref())?.with_form(self.form),
+        ))
     }
 }
 

@@ -1,5 +1,6 @@
 //! The LPSA shaper: `F = γ·Φ(s') − Φ(s)` with `Φ(s) = ω · V(Z(s))` and `Φ(terminal) = 0`.
 
+use crate::form::ShapingForm;
 use crate::view::AbstractView;
 use rlrt_core::anyhow::{ensure, Context};
 use rlrt_core::metrics::{Cell, MetricsTable};
@@ -21,8 +22,7 @@ pub const SHAPING_COLUMNS: [&str; 6] = [
 /// Potential-based shaping of one transition: `γ·Φ(s') − Φ(s)`, where `Φ(s') = 0` when `s'` is
 /// terminal. A truncated transition (time limit) is not terminal: its `s'` keeps its potential.
 pub fn shaping_reward(gamma: f64, phi: f64, phi_next: f64, terminated: bool) -> f64 {
-    let next = if terminated { 0.0 } else { phi_next };
-    gamma * next - phi
+    ShapingForm::Potential.reward(gamma, phi, phi_next, terminated)
 }
 
 /// Sums over the running episode.
@@ -38,6 +38,7 @@ struct Episode {
 pub struct Lpsa {
     omega: f64,
     gamma: f64,
+    form: ShapingForm,
     view: AbstractView,
     values: Box<dyn Agent>,
     /// `Φ(s)` of the current state: `Φ(s')` of the previous step, so each state is encoded and
@@ -64,6 +65,7 @@ impl Lpsa {
         Ok(Lpsa {
             omega,
             gamma,
+            form: ShapingForm::Potential,
             view,
             values,
             phi: None,
@@ -71,6 +73,12 @@ impl Lpsa {
             episodes: log.as_ref().map_or(0, MetricsTable::rows),
             log,
         })
+    }
+
+    /// The same shaper with `F` formed as `form` says ([`ShapingForm::Potential`] unless set).
+    pub fn with_form(mut self, form: ShapingForm) -> Lpsa {
+        self.form = form;
+        self
     }
 
     /// `Φ = ω · V(stack)`.
@@ -143,7 +151,7 @@ impl Shaper for Lpsa {
             let stack = self.view.step(step.next_obs)?;
             self.value(&stack)?
         };
-        let f = shaping_reward(self.gamma, phi, phi_next, step.terminated);
+        let f = self.form.reward(self.gamma, phi, phi_next, step.terminated);
         self.phi = (!step.terminated).then_some(phi_next);
         self.episode.length += 1;
         self.episode.ret += step.reward;

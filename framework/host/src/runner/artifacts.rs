@@ -2,7 +2,6 @@
 
 use super::pipeline::{build_agent, Pipeline};
 use crate::scenario::{Scenario, Stage};
-use crate::seed;
 use anyhow::{bail, Context, Result};
 use rlrt_core::context::NoProgress;
 use rlrt_core::{Agent, Artifacts, BuildContext};
@@ -37,7 +36,7 @@ impl<'a> RunArtifacts<'a> {
     /// The build context of stage `index`, whose directory is `dir`.
     fn context<'c>(&'c self, index: usize, dir: &'c Path) -> BuildContext<'c> {
         BuildContext {
-            seed: seed::stage_seed(self.seed, index),
+            seed: self.scenario.stage_seed(self.seed, index),
             stage_dir: dir,
             artifacts: self,
             progress: &NoProgress,

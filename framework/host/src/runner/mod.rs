@@ -26,7 +26,6 @@ pub use pipeline::Pipeline;
 
 use crate::cache::Cache;
 use crate::scenario::{Scenario, Stage};
-use crate::seed;
 use anyhow::{Context, Result};
 use rlrt_core::{BuildContext, Progress};
 use serde::{Deserialize, Serialize};
@@ -130,7 +129,7 @@ pub fn run_repetition(
             stage: stage.name(),
         };
         let ctx = BuildContext {
-            seed: seed::stage_seed(seed, index),
+            seed: scenario.stage_seed(seed, index),
             stage_dir: &stage_dir,
             artifacts: &artifacts,
             progress: &progress,
