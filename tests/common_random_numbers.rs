@@ -9,7 +9,13 @@ use common::*;
 use std::path::Path;
 
 /// The columns whose values are wall-clock measurements, which no two runs share.
-const TIME_COLUMNS: [&str; 4] = ["wall_time_s", "env_time_s", "shaper_time_s", "agent_time_s"];
+const TIME_COLUMNS: [&str; 5] = [
+    "wall_time_s",
+    "steps_per_s",
+    "env_time_s",
+    "shaper_time_s",
+    "agent_time_s",
+];
 
 /// `episodes.csv` of `stage_dir` as (column, cells) pairs, without the time columns and without
 /// `shaped_return` (which only a shaped arm has).
@@ -151,4 +157,104 @@ fn a_shared_stage_may_read_only_shared_stages() {
                   Train(name: "b", shared: true, seed_from: "a", agent: Random(), budget: WallTimeOf("a"))])"#
     ));
     assert!(o.status.success(), "{:?}", text(&o));
+}
+
+/// The `--set`s that shrink `scenarios/omega-study.ron` to a smoke run.
+const OMEGA_STUDY_SMOKE: [&str; 12] = [
+    "repetitions=2",
+    "env.max_episode_steps=120",
+    "stages.frames.steps=300",
+    "stages.vae.model.batches=3",
+    "stages.vae.model.batch=16",
+    "stages.vae.model.latent=16",
+    "stages.abstract.agent.warmup_steps=20",
+    "stages.abstract.budget=Steps(60)",
+    "stages.ground.agent.warmup_steps=40",
+    "stages.ground.agent.batch_size=8",
+    "stages.ground.budget=Steps(70)",
+    "stages.ground.eval=Eval(episodes: 1)",
+];
+
+#[test]
+fn the_omega_study_at_smoke_size_shares_one_abstraction_and_the_streams_of_each_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut args = vec![
+        "run".to_string(),
+        "scenarios/omega-study.ron".into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+        "--sweep".into(),
+        "stages.ground.shaper.omega=0,0.25".into(),
+    ];
+    for s in OMEGA_STUDY_SMOKE {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = rlrt_with_cache(&root(), &dir.path().join("cache"), &args);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let vae = |point: &str, rep: &str| {
+        std::fs::read(out.join(point).join(rep).join("vae/vae.safetensors")).unwrap()
+    };
+    // One abstraction for every seed and every point.
+    let first = vae("omega=0", "rep-0");
+    for (point, rep) in [
+        ("omega=0", "rep-1"),
+        ("omega=0.25", "rep-0"),
+        ("omega=0.25", "rep-1"),
+    ] {
+        assert!(first == vae(point, rep), "{point}/{rep}");
+    }
+    for rep in ["rep-0", "rep-1"] {
+        let (unshaped, shaped) = (
+            out.join("omega=0").join(rep).join("ground"),
+            out.join("omega=0.25").join(rep).join("ground"),
+        );
+        // The same warm-up on both points of one seed: its uniform actions come from the shared
+        // stream, and the first episode (at most 120 frames = 40 decisions at action repeat 3)
+        // ends inside the 40-decision warm-up, so its return is equal.
+        let (a, b) = (table(&unshaped), table(&shaped));
+        let first_return = |t: &[(String, Vec<String>)]| {
+            t.iter().find(|(h, _)| h == "return").unwrap().1[0].clone()
+        };
+        assert_eq!(first_return(&a), first_return(&b), "{rep}");
+        // … and the shaping made a difference afterwards.
+        assert_ne!(networks(&unshaped), networks(&shaped), "{rep}");
+    }
+}
+
+#[test]
+fn the_omega_study_pilot_runs_at_smoke_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        "scenarios/omega-study-pilot.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--sweep",
+        "env.off_track_reward=-100,0",
+        "--set",
+        "env.max_episode_steps=60",
+        "--set",
+        "stages.dqn.agent.warmup_steps=10",
+        "--set",
+        "stages.dqn.agent.batch_size=4",
+        "--set",
+        "stages.dqn.budget=Steps(24)",
+        "--set",
+        "stages.dqn.eval=Eval(episodes: 1)",
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    for point in ["off_track_reward=-100", "off_track_reward=0"] {
+        let t = table(&out.join(point).join("dqn"));
+        let steps = &t.iter().find(|(h, _)| h == "env_steps").unwrap().1;
+        assert_eq!(
+            steps.last().map(String::as_str),
+            Some("24"),
+            "{point}: {t:?}"
+        );
+    }
 }

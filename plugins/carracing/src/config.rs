@@ -16,7 +16,9 @@ pub enum Variant {
     Paper,
     /// The paper's modified variant: leaving the track does not end the episode, but after
     /// `no_progress_steps` steps without a new tile every step is penalised with
-    /// `no_progress_reward` until a new tile is reached.
+    /// `no_progress_reward` until a new tile is reached. Leaving the playfield still ends the
+    /// episode with −100 (the penalty does not replace it), unless `playfield_ends_episode` is
+    /// `false`.
     NoTermination,
 }
 
@@ -36,6 +38,11 @@ pub struct CarRacingConfig {
     /// `Paper` variant: the reward of the step on which the car leaves the track. Default −100
     /// (the same as leaving the playfield).
     pub off_track_reward: f64,
+    /// Leaving the ±333 m playfield ends the episode with reward −100 (Gymnasium's rule, in
+    /// every variant). Default `true`. `false` is the paper's reading of its `NoTermination`
+    /// variant ("until either 1000 time steps have elapsed or the agent completes the track"):
+    /// the car drives on over grass and only the time limit or a complete lap ends the episode.
+    pub playfield_ends_episode: bool,
     /// `NoTermination` variant: steps without a new tile before the penalty starts. Default 36
     /// (the paper's 12 actions at action repeat 3).
     pub no_progress_steps: u32,
@@ -61,6 +68,7 @@ impl Default for CarRacingConfig {
             max_episode_steps: Some(1000),
             lap_complete_percent: 0.95,
             off_track_reward: -100.0,
+            playfield_ends_episode: true,
             no_progress_steps: 36,
             no_progress_reward: -1.0,
             no_progress_replaces: true,

@@ -351,7 +351,7 @@ impl CarRacing {
             info.insert("lap_finished".into(), true.into());
         }
         let [x, y] = self.car.pos;
-        if x.abs() > PLAYFIELD || y.abs() > PLAYFIELD {
+        if self.config.playfield_ends_episode && (x.abs() > PLAYFIELD || y.abs() > PLAYFIELD) {
             terminated = true;
             info.insert("lap_finished".into(), false.into());
             step_reward = -100.0;
@@ -367,7 +367,8 @@ impl CarRacing {
                 }
             }
             Variant::NoTermination => {
-                if self.steps_without_new_tile > self.config.no_progress_steps {
+                // The step that leaves the playfield keeps its −100.
+                if !terminated && self.steps_without_new_tile > self.config.no_progress_steps {
                     if self.config.no_progress_replaces {
                         step_reward = self.config.no_progress_reward;
                     } else {

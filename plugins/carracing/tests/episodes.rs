@@ -161,6 +161,59 @@ fn no_termination_variant_penalises_after_36_steps_without_a_tile() {
     assert!(env.tiles_visited() >= 20);
 }
 
+/// Half gas, straight ahead, from the seed-0 start, without a time limit, until the episode
+/// ends or `steps` have passed: the outcomes and the hull's largest distance from the centre.
+fn drive_away(
+    playfield_ends_episode: bool,
+    steps: usize,
+) -> (Vec<rlrt_carracing::env::Outcome>, f64) {
+    let mut env = CarRacing::new(CarRacingConfig {
+        variant: Variant::NoTermination,
+        max_episode_steps: None,
+        playfield_ends_episode,
+        ..Default::default()
+    })
+    .unwrap();
+    env.reset_no_obs(Some(0));
+    let (mut out, mut far) = (Vec::new(), 0.0f64);
+    for _ in 0..steps {
+        let o = env.step_controls([0.0, 0.5, 0.0]);
+        let (x, y) = (
+            o.info["hull_x"].as_f64().unwrap(),
+            o.info["hull_y"].as_f64().unwrap(),
+        );
+        far = far.max(x.abs()).max(y.abs());
+        let done = o.terminated || o.truncated;
+        out.push(o);
+        if done {
+            break;
+        }
+    }
+    (out, far)
+}
+
+#[test]
+fn leaving_the_playfield_ends_the_episode_unless_told_otherwise() {
+    let playfield = 2000.0 / 6.0;
+    // Half gas keeps the car straight on the grass (full gas spins it): it crosses the edge
+    // after about 270 steps.
+    let (out, far) = drive_away(true, 2000);
+    let last = out.last().unwrap();
+    assert!(
+        last.terminated,
+        "half gas leaves the playfield within 2000 steps: {} steps, {far} m, {:?}",
+        out.len(),
+        last.info
+    );
+    assert_eq!(last.reward, -100.0);
+    assert!(far > playfield, "{far}");
+    // The paper's reading: the car drives on past the edge, and nothing ends the episode.
+    let (out, far) = drive_away(false, out.len() + 200);
+    assert!(out.iter().all(|o| !o.terminated && !o.truncated));
+    assert!(far > playfield + 1.0, "{far}");
+    assert!(out.iter().all(|o| o.reward != -100.0));
+}
+
 #[test]
 fn discrete_sets_are_tables_of_continuous_actions() {
     let mut d = CarRacing::new(CarRacingConfig {
