@@ -186,6 +186,7 @@ mod tests {
             episodes: vec![Episode {
                 episode: 1.0,
                 env_steps: 1.0,
+                start_steps: 0.0,
                 wall_time_s: 1.0,
                 ret: 1.0,
                 shaped_return: None,
@@ -204,6 +205,7 @@ mod tests {
                 stage_config: Some(cfg),
                 env_config: Some(config::parse("CartPole()").unwrap()),
                 action_repeat: 1,
+                ..Provenance::default()
             },
             fingerprint,
         }

@@ -8,9 +8,12 @@
 //! the difference of the means, a bootstrap resampling each agent on its own, and the
 //! label-permutation test. See [`crate::permutation`] for when a test is exact.
 
+use crate::learning::Learned;
 use crate::permutation::{self, PermutationTest};
 use crate::stats;
+use crate::streams::Streams;
 use crate::summary::{AgentSummary, Estimate};
+use crate::verdict::{self, Tost, Word};
 use serde::Serialize;
 
 /// The difference A − B of one number.
@@ -24,6 +27,8 @@ pub struct Difference {
     pub hi: f64,
     /// The two-sided permutation-test p-value.
     pub p_value: f64,
+    /// `true` when `p_value` enumerates every rearrangement.
+    pub exact: bool,
     /// The per-seed differences A − B, in the order of [`Comparison::seeds`] (paired only).
     pub per_seed: Option<Vec<f64>>,
 }
@@ -52,6 +57,46 @@ pub struct Comparison {
     pub auc: Difference,
     /// Mean return over the last 10 % of episodes.
     pub final_return: Difference,
+    /// Whether the pairs share random streams (set by [`crate::generate`]).
+    pub streams: Option<Streams>,
+    /// The verdict on the window return (set by [`add_verdicts`]).
+    pub verdict: Option<Verdict>,
+}
+
+/// The verdict on a comparison's window return: the tests and the word (see
+/// [`crate::verdict`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct Verdict {
+    /// The window, in words (A's; B's too when it differs).
+    pub window: String,
+    /// Pairs (paired) or repetitions of A and B together (unpaired) with a window return.
+    pub n: usize,
+    /// A − B of the window return (mean of the per-seed differences when paired).
+    pub difference: f64,
+    /// The 90 % Student-t interval of the difference (paired t, or Welch's t when unpaired):
+    /// `[lo, hi]`; `None` with fewer than two values a side.
+    pub interval90: Option<[f64; 2]>,
+    /// The two-sided permutation p-value (exact sign flips when paired, up to 20 pairs).
+    pub p_value: f64,
+    /// `true` when `p_value` enumerates every rearrangement.
+    pub exact: bool,
+    /// The smallest p-value the exact test can give with these pairs (2 / 2ⁿ), when paired.
+    pub smallest_p: Option<f64>,
+    /// `p_value` adjusted by Holm's method across the comparisons of the report.
+    pub holm_p: f64,
+    /// Comparisons in the Holm family.
+    pub family: usize,
+    /// TOST within ±Δ (only with `--sesoi` and at least two values a side).
+    pub tost: Option<Tost>,
+    /// The word: `better`, `worse`, `equivalent` or `inconclusive`.
+    pub word: Word,
+    /// What B's learning check says.
+    pub b_learned: Learned,
+    /// The verdict as the summary prints it: the word where B learned, else `no verdict: B did
+    /// not learn` (or why else there is none).
+    pub shaping_verdict: String,
+    /// Caveats (window in the warm-up, too few pairs for p < 0.05, …).
+    pub notes: Vec<String>,
 }
 
 /// The seeds both agents ran, in increasing order, when they ran the same set.
@@ -106,27 +151,26 @@ pub fn compare(a: &AgentSummary, b: &AgentSummary, resamples: usize, seed: u64) 
         let (interval, t, per_seed) = match &seeds {
             Some(seeds) => {
                 let d = paired(a, b, ea, eb, seeds);
+                let finite: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
                 (
-                    stats::bootstrap_ci(&d, resamples, key("interval")),
-                    permutation::sign_flip(&d, resamples, key("test")),
+                    stats::bootstrap_ci(&finite, resamples, key("interval")),
+                    permutation::sign_flip_with(
+                        &finite,
+                        (resamples as u64).max(permutation::EXACT_SIGN_FLIPS),
+                        resamples,
+                        key("test"),
+                    ),
                     Some(d),
                 )
             }
-            None => (
-                stats::bootstrap_diff_ci(
-                    &ea.per_repetition,
-                    &eb.per_repetition,
-                    resamples,
-                    key("interval"),
-                ),
-                permutation::label_permutation(
-                    &ea.per_repetition,
-                    &eb.per_repetition,
-                    resamples,
-                    key("test"),
-                ),
-                None,
-            ),
+            None => {
+                let (x, y) = (finite(&ea.per_repetition), finite(&eb.per_repetition));
+                (
+                    stats::bootstrap_diff_ci(&x, &y, resamples, key("interval")),
+                    permutation::label_permutation(&x, &y, resamples, key("test")),
+                    None,
+                )
+            }
         };
         test = t;
         let interval = interval.unwrap_or(stats::Interval {
@@ -139,6 +183,7 @@ pub fn compare(a: &AgentSummary, b: &AgentSummary, resamples: usize, seed: u64) 
             lo: interval.lo,
             hi: interval.hi,
             p_value: t.p_value,
+            exact: t.exact,
             per_seed,
         }
     };
@@ -160,5 +205,115 @@ pub fn compare(a: &AgentSummary, b: &AgentSummary, resamples: usize, seed: u64) 
         early_return,
         auc,
         final_return,
+        streams: None,
+        verdict: None,
+    }
+}
+
+/// The finite values of `xs`.
+fn finite(xs: &[f64]) -> Vec<f64> {
+    xs.iter().copied().filter(|x| x.is_finite()).collect()
+}
+
+/// Sets the verdict of every comparison of a report on the window return: Holm's correction
+/// over the comparisons' permutation p-values, TOST within ±`sesoi` when given, the word, and
+/// the verdict gated on B's learning check. `agents` are the report's agents (A and B of each
+/// comparison among them).
+pub fn add_verdicts(comparisons: &mut [Comparison], agents: &[AgentSummary], sesoi: Option<f64>) {
+    let holm = verdict::holm(
+        &comparisons
+            .iter()
+            .map(|c| c.early_return.p_value)
+            .collect::<Vec<_>>(),
+    );
+    let family = comparisons.len();
+    for (c, holm_p) in comparisons.iter_mut().zip(holm) {
+        let find = |name: &str| agents.iter().find(|a| a.name == name);
+        let (Some(a), Some(b)) = (find(&c.a), find(&c.b)) else {
+            continue;
+        };
+        let (d, x, y): (Vec<f64>, Vec<f64>, Vec<f64>) = match &c.early_return.per_seed {
+            Some(d) => (finite(d), Vec::new(), Vec::new()),
+            None => (
+                Vec::new(),
+                finite(&a.early_return.per_repetition),
+                finite(&b.early_return.per_repetition),
+            ),
+        };
+        let n = if c.paired { d.len() } else { x.len() + y.len() };
+        let run_tost = |delta: f64| {
+            if c.paired {
+                verdict::tost_paired(&d, delta)
+            } else {
+                verdict::tost_unpaired(&x, &y, delta)
+            }
+        };
+        let tost = sesoi.and_then(run_tost);
+        let interval90 = run_tost(f64::INFINITY).map(|t| [t.lo90, t.hi90]);
+        let difference = c.early_return.difference;
+        let word = verdict::classify(difference, holm_p, tost.map(|t| t.equivalent));
+        let mut notes = Vec::new();
+        let smallest_p = c.paired.then(|| verdict::smallest_sign_flip_p(d.len()));
+        if let Some(p) = smallest_p.filter(|_| c.early_return.exact) {
+            if p >= verdict::ALPHA {
+                notes.push(format!(
+                    "with {} pairs the smallest exact p is {p:.4}: better or worse cannot be reached",
+                    d.len()
+                ));
+            }
+        }
+        if sesoi.is_none() {
+            notes.push("no --sesoi: equivalence not tested".into());
+        } else if tost.is_none() {
+            notes.push("fewer than two values a side: equivalence not tested".into());
+        }
+        if let Some(s) = &c.streams {
+            if c.paired && !s.shared {
+                notes.push(format!(
+                    "pairs do not share random streams ({}): the difference includes two draws of initialisation, exploration and tracks",
+                    s.reason
+                ));
+            }
+        }
+        let inside = [a, b].iter().any(|s| s.window.inside_warmup);
+        for s in [a, b] {
+            if let Some(flag) = s.window.flag() {
+                notes.push(format!("{}: {flag}", s.name));
+            }
+        }
+        let b_learned = b.learning.learned;
+        let shaping_verdict = if inside {
+            "no verdict: the window lies inside the warm-up".to_string()
+        } else {
+            match b_learned {
+                Learned::Yes => word.as_str().to_string(),
+                Learned::No => "no verdict: B did not learn".to_string(),
+                Learned::Unknown => format!(
+                    "no verdict: B's learning is unknown ({})",
+                    b.learning.reason
+                ),
+            }
+        };
+        let window = if a.window.words == b.window.words {
+            a.window.words.clone()
+        } else {
+            format!("A: {}; B: {}", a.window.words, b.window.words)
+        };
+        c.verdict = Some(Verdict {
+            window,
+            n,
+            difference,
+            interval90,
+            p_value: c.early_return.p_value,
+            exact: c.early_return.exact,
+            smallest_p,
+            holm_p,
+            family,
+            tost,
+            word,
+            b_learned,
+            shaping_verdict,
+            notes,
+        });
     }
 }

@@ -102,6 +102,83 @@ pub fn action_repeat(stage: &Value) -> u64 {
         .product()
 }
 
+/// The Dqn agent's `warmup_steps` when its entry in `run.ron` does not give one (the default
+/// of `plugins/dqn`'s `DqnConfig`).
+pub const DQN_DEFAULT_WARMUP: u64 = 10_000;
+
+/// Where a stage's warm-up length came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WarmupSource {
+    /// The agent's `warmup_steps` in `run.ron`.
+    RunRon,
+    /// A Dqn agent without `warmup_steps` in `run.ron`: the Dqn default.
+    DqnDefault,
+    /// An agent without a warm-up field (e.g. `Random`), or no stage entry: no warm-up.
+    #[default]
+    None,
+}
+
+impl WarmupSource {
+    /// The source in words, for tables.
+    pub fn words(self) -> &'static str {
+        match self {
+            WarmupSource::RunRon => "warmup_steps in run.ron",
+            WarmupSource::DqnDefault => "Dqn default (no warmup_steps in run.ron)",
+            WarmupSource::None => "agent without a warm-up",
+        }
+    }
+}
+
+/// The decisions of uniformly random actions before a Train stage's agent learns: its agent's
+/// `warmup_steps` (any agent with that field), else [`DQN_DEFAULT_WARMUP`] for a `Dqn` agent,
+/// else 0.
+pub fn warmup(stage: &Value) -> (u64, WarmupSource) {
+    let Some(agent) = contents(stage).get("agent") else {
+        return (0, WarmupSource::None);
+    };
+    if let Some(n) = contents(agent).get("warmup_steps").and_then(first_number) {
+        return (n, WarmupSource::RunRon);
+    }
+    match named(agent) {
+        Some(("Dqn", _)) => (DQN_DEFAULT_WARMUP, WarmupSource::DqnDefault),
+        _ => match agent.as_str() {
+            Some("Dqn") => (DQN_DEFAULT_WARMUP, WarmupSource::DqnDefault),
+            _ => (0, WarmupSource::None),
+        },
+    }
+}
+
+/// The stage whose random streams a stage draws (`seed_from: Some("lpsa")` or
+/// `seed_from: "lpsa"` in its entry); `None` when the field is missing, `None` or not a name.
+pub fn seed_from(stage: &Value) -> Option<String> {
+    let v = contents(stage).get("seed_from")?;
+    match v {
+        Value::String(s) => Some(s.clone()),
+        Value::Object(m) if m.len() == 1 => m.get("Some")?.as_str().map(String::from),
+        _ => None,
+    }
+}
+
+/// The scenario with what does not decide a stage's random streams taken out: its `name`,
+/// `seed` and `repetitions` (repetitions are paired by their own seeds), and the stages at
+/// `blank` (replaced by null, so the other stages keep their indices).
+pub fn stream_context(scenario: &Value, blank: &[usize]) -> Value {
+    let mut s = scenario.clone();
+    if let Some(m) = s.as_object_mut() {
+        for k in ["name", "seed", "repetitions"] {
+            m.remove(k);
+        }
+        if let Some(stages) = m.get_mut("stages").and_then(Value::as_array_mut) {
+            for &i in blank {
+                if let Some(slot) = stages.get_mut(i) {
+                    *slot = Value::Null;
+                }
+            }
+        }
+    }
+    s
+}
+
 /// `n`, or the first number inside `[n]` or `(n: ...)`.
 fn first_number(v: &Value) -> Option<u64> {
     match v {
@@ -309,6 +386,29 @@ mod tests {
             d.to_string(),
             "stages[1].shaper: Lpsa(abstraction: \"vae\", omega: 0.0025) vs (absent)"
         );
+    }
+
+    #[test]
+    fn warmup_and_seed_from_are_read_leniently() {
+        let s = parse(RUN_RON).unwrap();
+        let (_, ground) = stage(&s, "ground").unwrap();
+        assert_eq!(warmup(ground), (DQN_DEFAULT_WARMUP, WarmupSource::DqnDefault));
+        let w = parse("Train(name: \"g\", agent: Dqn(warmup_steps: 1000))").unwrap();
+        assert_eq!(warmup(&w), (1000, WarmupSource::RunRon));
+        let r = parse("Train(name: \"g\", agent: Random())").unwrap();
+        assert_eq!(warmup(&r), (0, WarmupSource::None));
+        assert_eq!(seed_from(&w), None);
+        let f = parse("Train(name: \"dqn\", seed_from: Some(\"lpsa\"), agent: Random())").unwrap();
+        assert_eq!(seed_from(&f).as_deref(), Some("lpsa"));
+        let f = parse("Train(name: \"dqn\", seed_from: \"lpsa\")").unwrap();
+        assert_eq!(seed_from(&f).as_deref(), Some("lpsa"));
+        let f = parse("Train(name: \"dqn\", seed_from: None)").unwrap();
+        assert_eq!(seed_from(&f), None);
+        // The stream context leaves out the name, the seed and the blanked stages.
+        let a = parse(RUN_RON).unwrap();
+        let b = parse(&RUN_RON.replace("seed: 7", "seed: 9").replace("omega: 2.5e-3", "omega: 0")).unwrap();
+        assert_eq!(first_difference(&stream_context(&a, &[1]), &stream_context(&b, &[1]), ""), None);
+        assert!(first_difference(&stream_context(&a, &[0]), &stream_context(&b, &[0]), "").is_some());
     }
 
     #[test]

@@ -23,6 +23,9 @@ pub struct Episode {
     pub episode: f64,
     /// Env steps (agent decisions) done by the end of the episode (cumulative).
     pub env_steps: f64,
+    /// Env steps done when the episode started: `env_steps − length` where `length` is
+    /// recorded, else the previous line's `env_steps` (0 for the first line).
+    pub start_steps: f64,
     /// Wall time by the end of the episode, seconds since the stage started (cumulative).
     pub wall_time_s: f64,
     /// The episode's (unshaped) return.
@@ -70,6 +73,15 @@ pub struct Provenance {
     pub env_config: Option<Value>,
     /// Env frames per decision from the stage's view (`ActionRepeat(n)`; 1 without one).
     pub action_repeat: u64,
+    /// Decisions of uniformly random actions before the agent learns (see
+    /// [`config::warmup`]).
+    pub warmup: u64,
+    /// Where [`Provenance::warmup`] came from.
+    pub warmup_source: config::WarmupSource,
+    /// The stage named by the stage's `seed_from` in `run.ron`, when it has one.
+    pub seed_from: Option<String>,
+    /// The whole scenario of `run.ron` (for deciding whether two stages share random streams).
+    pub scenario_config: Option<Value>,
 }
 
 /// The metrics of one Train stage in one repetition.
@@ -253,9 +265,15 @@ pub fn read_episodes(path: &Path, warnings: &mut Vec<String>) -> Result<(Vec<Epi
         "agent_time_s",
     ]
     .map(|c| t.optional(c));
+    let length = t.optional("length");
     let mut left_out = LeftOut::new(path);
     let mut episodes = Vec::with_capacity(t.rows.len());
     'rows: for r in 0..t.rows.len() {
+        let previous = if r == 0 {
+            Some(0.0)
+        } else {
+            finite(&t, r - 1, Some(required[1]))
+        };
         let mut v = [0.0; 4];
         for (slot, &col) in v.iter_mut().zip(&required) {
             match left_out.required(&t, r, col)? {
@@ -265,9 +283,14 @@ pub fn read_episodes(path: &Path, warnings: &mut Vec<String>) -> Result<(Vec<Epi
         }
         let [shaped_return, frames, env_time_s, shaper_time_s, agent_time_s] =
             optional.map(|c| finite(&t, r, c));
+        let start_steps = finite(&t, r, length)
+            .map(|l| v[1] - l)
+            .or(previous)
+            .unwrap_or(v[1]);
         episodes.push(Episode {
             episode: v[0],
             env_steps: v[1],
+            start_steps,
             wall_time_s: v[2],
             ret: v[3],
             shaped_return,
@@ -415,8 +438,15 @@ pub fn read_run_dir(run_dir: &Path, warnings: &mut Vec<String>) -> Result<Vec<St
                 None
             };
             let stage_config = config::stage(&scenario, &stage).map(|(_, s)| s.clone());
+            let (warmup, warmup_source) = stage_config
+                .as_ref()
+                .map_or((0, config::WarmupSource::None), config::warmup);
             runs.push(StageRun {
                 provenance: Provenance {
+                    warmup,
+                    warmup_source,
+                    seed_from: stage_config.as_ref().and_then(config::seed_from),
+                    scenario_config: Some(scenario.clone()),
                     run_dir: run_dir.to_path_buf(),
                     scenario: name.clone(),
                     seed: base_seed.map(|s| s + k.unwrap_or(0)),
@@ -476,6 +506,8 @@ mod tests {
             (2.0, 25.0, 1.5, 15.0)
         );
         assert_eq!(e[0].env_time_s, Some(0.1));
+        // Start of an episode: env_steps − length (10 − 10, 25 − 15).
+        assert_eq!((e[0].start_steps, e[1].start_steps), (0.0, 10.0));
         assert_eq!(e[1].env_time_s, None);
         assert_eq!((e[0].frames, e[0].shaped_return), (None, None));
         assert!(w.is_empty(), "{w:?}");

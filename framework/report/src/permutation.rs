@@ -26,9 +26,19 @@ fn at_least(t: f64, observed: f64) -> bool {
     t + 1e-9 * (1.0 + observed.abs()) >= observed
 }
 
+/// The most sign vectors a comparison enumerates however few `--bootstrap` resamples are asked
+/// for: 2²⁰, so up to 20 pairs are always tested exactly.
+pub const EXACT_SIGN_FLIPS: u64 = 1 << 20;
+
 /// The sign-flip test of H0 "the differences are symmetric about 0": statistic |Σ dᵢ|, null
 /// distribution over the 2ⁿ sign vectors. With no differences the p-value is 1.
 pub fn sign_flip(d: &[f64], resamples: usize, seed: u64) -> PermutationTest {
+    sign_flip_with(d, resamples as u64, resamples, seed)
+}
+
+/// [`sign_flip`], enumerating every sign vector when there are at most `exact_limit` of them
+/// (else `resamples` Monte Carlo draws).
+pub fn sign_flip_with(d: &[f64], exact_limit: u64, resamples: usize, seed: u64) -> PermutationTest {
     let n = d.len();
     let observed = d.iter().sum::<f64>().abs();
     let flipped = |signs: &dyn Fn(usize) -> bool| {
@@ -38,7 +48,7 @@ pub fn sign_flip(d: &[f64], resamples: usize, seed: u64) -> PermutationTest {
             .sum::<f64>()
             .abs()
     };
-    if n < 63 && (1u64 << n) <= resamples.max(1) as u64 {
+    if n < 63 && (1u64 << n) <= exact_limit.max(1) {
         let total = 1u64 << n;
         let count = (0..total)
             .filter(|mask| at_least(flipped(&|i| mask >> i & 1 == 1), observed))

@@ -43,6 +43,13 @@ pub struct Series<'a> {
     pub label: String,
     /// The curve and its band.
     pub band: &'a Band,
+    /// The curve's colour: the agent's, the same on every figure of a report.
+    pub color: RGBColor,
+}
+
+/// The colour of the agent at `index` in a report's agents.
+pub fn agent_color(index: usize) -> RGBColor {
+    PALETTE[index % PALETTE.len()]
 }
 
 /// The points of a band that can be drawn: every coordinate finite.
@@ -88,7 +95,8 @@ pub fn tick_format(range: f64) -> impl Fn(&f64) -> String {
 }
 
 /// The subtitle of a figure: what the curve is and what its band shows, e.g. `mean over
-/// repetitions, moving average over 10 episodes; band: 95 % CI over 3 repetitions`.
+/// repetitions, moving average over 10 episodes; band: 95 % percentile-bootstrap CI over 3
+/// repetitions`, and, when a curve outlives some repetitions, how that is marked.
 /// `smoothing` is `Some(window)` for smoothed curves, `None` for curves that are never smoothed.
 pub fn subtitle(series: &[Series<'_>], smoothing: Option<usize>) -> String {
     let smoothed = match smoothing {
@@ -108,11 +116,31 @@ pub fn subtitle(series: &[Series<'_>], smoothing: Option<usize>) -> String {
     } else {
         format!("band: {kind} over {lo}–{hi} repetitions (n per curve in the legend)")
     };
-    format!("mean over repetitions, {smoothed}; {band}")
+    let mut marks = Vec::new();
+    if series.iter().any(|s| !s.band.drops().is_empty()) {
+        marks.push("○ n = k: only k repetitions run on from there");
+    }
+    if series.iter().any(|s| s.band.warmup_end.is_some()) {
+        marks.push("dashed: warm-up ends");
+    }
+    let marks = if marks.is_empty() {
+        String::new()
+    } else {
+        format!("; {}", marks.join("; "))
+    };
+    format!("mean over repetitions, {smoothed}; {band}{marks}")
+}
+
+/// A tick-label formatter for a count axis (episodes, decisions): whole numbers.
+fn count_format(v: &f64) -> String {
+    format!("{:.0}", v.round())
 }
 
 /// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`, with
 /// `title` and, under it, `subtitle` (see [`subtitle`]).
+/// The x axis counts (episodes, decisions) when `x_counts` is set: its ticks are whole numbers,
+/// at most one per unit. Each series is drawn in its own colour, with the points where its
+/// number of repetitions falls marked `○ n = k` and the end of its warm-up as a dashed line.
 pub fn line_chart(
     path: &Path,
     title: &str,
@@ -120,6 +148,7 @@ pub fn line_chart(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
+    x_counts: bool,
 ) -> Result<()> {
     register_font();
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
@@ -158,8 +187,20 @@ pub fn line_chart(
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| err(&e))?;
     let (x_fmt, y_fmt) = (tick_format(x1 - x0), tick_format(y1 - y0));
+    let x_fmt: Box<dyn Fn(&f64) -> String> = if x_counts {
+        Box::new(count_format)
+    } else {
+        Box::new(x_fmt)
+    };
+    // A count axis gets no more ticks than units, so its "nice" steps are whole numbers.
+    let x_ticks = if x_counts {
+        ((x1 - x0).floor() as usize + 1).clamp(2, 10)
+    } else {
+        10
+    };
     chart
         .configure_mesh()
+        .x_labels(x_ticks)
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .x_desc(x_label)
@@ -169,8 +210,8 @@ pub fn line_chart(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, s) in series.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+    for s in series {
+        let color = s.color;
         let b = s.band;
         let points: Vec<usize> = drawable(b).collect();
         if points.is_empty() {
@@ -197,6 +238,47 @@ pub fn line_chart(
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
             });
+        for (i, k) in b.drops() {
+            if !(b.x[i].is_finite() && b.mean[i].is_finite()) {
+                continue;
+            }
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (b.x[i], b.mean[i]),
+                    5,
+                    color.stroke_width(2),
+                )))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("n = {k}"),
+                    (b.x[i], b.mean[i]),
+                    ("sans-serif", 14).into_font().color(&color),
+                )))
+                .map_err(|e| err(&e))?;
+        }
+        if let Some(w) = b.warmup_end.filter(|w| w.is_finite()) {
+            // Dashes of a fortieth of the y range, as separate segments.
+            let dash = (y1 - y0) / 40.0;
+            let mut y = y0;
+            while y < y1 {
+                let top = (y + dash * 0.6).min(y1);
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(w, y), (w, top)],
+                        color.stroke_width(2),
+                    )))
+                    .map_err(|e| err(&e))?;
+                y += dash;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    "warm-up ends".to_string(),
+                    (w, y1 - (y1 - y0) * 0.02),
+                    ("sans-serif", 13).into_font().color(&color),
+                )))
+                .map_err(|e| err(&e))?;
+        }
     }
     chart
         .configure_series_labels()
@@ -232,16 +314,26 @@ mod tests {
             Series {
                 label: "x".into(),
                 band,
+                color: agent_color(0),
             }
         }
         assert_eq!(
             subtitle(&[s(&a)], Some(10)),
-            "mean over repetitions, moving average over 10 episodes; band: 95 % CI over 3 repetitions"
+            "mean over repetitions, moving average over 10 episodes; band: 95 % Student-t CI over 3 repetitions"
         );
         assert_eq!(
             subtitle(&[s(&a), s(&b)], None),
-            "mean over repetitions, no smoothing; band: 95 % CI over 3–5 repetitions (n per curve in the legend)"
+            "mean over repetitions, no smoothing; band: 95 % Student-t CI over 3–5 repetitions (n per curve in the legend)"
         );
+        let mut c = a.clone();
+        c.push(2.0, &[1.0, 2.0]);
+        c.warmup_end = Some(1.5);
+        assert_eq!(
+            subtitle(&[s(&c)], None),
+            "mean over repetitions, no smoothing; band: 95 % Student-t CI over 3 repetitions; ○ n = k: only k repetitions run on from there; dashed: warm-up ends"
+        );
+        assert_eq!(count_format(&50.0), "50");
+        assert_eq!(count_format(&2.6), "3");
         let mut one = Band::new(crate::curves::BandKind::Sd, 1);
         one.push(0.0, &[1.0]);
         assert_eq!(
@@ -266,7 +358,9 @@ mod tests {
             &[Series {
                 label: "a".into(),
                 band: &b,
+                color: agent_color(3),
             }],
+            true,
         )
         .unwrap();
         std::fs::remove_file(&d).unwrap();

@@ -77,16 +77,22 @@ pub fn figure_name(label: &str) -> String {
     format!("shaping_ratio_{safe}.png")
 }
 
-/// The mean Σ F / |return| over repetitions at each episode (up to the shortest repetition,
+/// The mean Σ F / |return| over repetitions at each episode (to the longest repetition's end,
 /// points where no repetition has a ratio left out), with a band of `kind`.
 pub fn ratio_curve(agent: &Agent, kind: BandKind) -> Band {
     let ratios: Vec<Vec<Option<f64>>> = agent.reps.iter().map(ratio_per_episode).collect();
     let mut band = Band::new(kind, agent.reps.len());
-    let common = ratios.iter().map(Vec::len).min().unwrap_or(0);
-    for i in 0..common {
-        let values: Vec<f64> = ratios.iter().filter_map(|r| r[i]).collect();
-        band.push(agent.reps[0].episodes[i].episode, &values);
+    let longest = ratios.iter().map(Vec::len).max().unwrap_or(0);
+    for i in 0..longest {
+        let values: Vec<f64> = ratios.iter().filter_map(|r| r.get(i).copied().flatten()).collect();
+        let x = agent
+            .reps
+            .iter()
+            .find_map(|r| r.episodes.get(i).map(|e| e.episode))
+            .unwrap_or((i + 1) as f64);
+        band.push(x, &values);
     }
+    band.warmup_end = crate::curves::warmup_mark(&agent.reps, |r, i| r.episodes[i].episode);
     band
 }
 
@@ -140,6 +146,7 @@ mod tests {
                 .map(|(i, &(ret, shaped_return))| Episode {
                     episode: (i + 1) as f64,
                     env_steps: (i + 1) as f64,
+                    start_steps: i as f64,
                     wall_time_s: (i + 1) as f64,
                     ret,
                     shaped_return,

@@ -5,6 +5,8 @@
 
 use crate::agents::Agent;
 use crate::compare::{Comparison, Difference};
+use crate::learning::{self, Learned, Learning};
+use crate::window::{self, AgentWindow, WindowSpec};
 use crate::shaping::{self, Shaping};
 use crate::stats::{self, Interval};
 use crate::throughput::{self, Throughput};
@@ -28,11 +30,13 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// The mean of `values` with its bootstrap interval (`resamples` resamples, seeded `seed`);
-    /// NaN when `values` is empty.
+    /// The mean of `values` with its bootstrap interval (`resamples` resamples, seeded `seed`),
+    /// over the finite values (a repetition without a value is NaN, `null` in JSON); NaN when
+    /// none is finite.
     pub fn new(values: Vec<f64>, resamples: usize, seed: u64) -> Estimate {
+        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
         let Interval { mean, lo, hi } =
-            stats::bootstrap_ci(&values, resamples, seed).unwrap_or(Interval {
+            stats::bootstrap_ci(&finite, resamples, seed).unwrap_or(Interval {
                 mean: f64::NAN,
                 lo: f64::NAN,
                 hi: f64::NAN,
@@ -64,9 +68,13 @@ pub struct AgentSummary {
     pub seeds: Vec<Option<u64>>,
     /// Episodes done by each repetition.
     pub episodes_per_repetition: Vec<u64>,
-    /// Mean training return of each repetition's first `early_episodes` episodes (all of them
-    /// when it has fewer).
+    /// Mean training return of each repetition's episodes in the window (see `window`; NaN,
+    /// `null` in JSON, for a repetition without an episode in it).
     pub early_return: Estimate,
+    /// The window of `early_return`: its words, decisions, episodes and warm-up.
+    pub window: AgentWindow,
+    /// The learning check: post-warm-up minus warm-up mean return.
+    pub learning: Learning,
     /// Mean training return of each repetition's last 10 % of episodes (at least one).
     pub final_return: Estimate,
     /// Mean return of each repetition's last greedy evaluation, when every repetition has one.
@@ -85,9 +93,9 @@ pub fn final_window(episodes: usize) -> usize {
     ((episodes as f64 * FINAL_FRACTION).ceil() as usize).clamp(1, episodes.max(1))
 }
 
-/// Summarises one agent's repetitions, the early return over the first `early` episodes;
-/// intervals use `resamples` bootstrap resamples seeded from `seed` and the agent's label.
-pub fn summarise(agent: &Agent, early: usize, resamples: usize, seed: u64) -> AgentSummary {
+/// Summarises one agent's repetitions, the early return over the window `spec`; intervals use
+/// `resamples` bootstrap resamples seeded from `seed` and the agent's label.
+pub fn summarise(agent: &Agent, spec: WindowSpec, resamples: usize, seed: u64) -> AgentSummary {
     let name = &agent.label;
     let reps = &agent.reps;
     let returns = |r: &crate::data::StageRun| r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>();
@@ -101,8 +109,8 @@ pub fn summarise(agent: &Agent, early: usize, resamples: usize, seed: u64) -> Ag
     let earlies: Vec<f64> = reps
         .iter()
         .map(|r| {
-            let rets = returns(r);
-            stats::mean(&rets[..early.max(1).min(rets.len())])
+            let sel = window::select(r, spec);
+            stats::mean(&sel.iter().map(|&i| r.episodes[i].ret).collect::<Vec<_>>())
         })
         .collect();
     let aucs: Vec<f64> = reps.iter().map(|r| stats::mean(&returns(r))).collect();
@@ -127,6 +135,8 @@ pub fn summarise(agent: &Agent, early: usize, resamples: usize, seed: u64) -> Ag
         seeds: reps.iter().map(|r| r.provenance.seed).collect(),
         episodes_per_repetition: reps.iter().map(|r| r.episodes.len() as u64).collect(),
         early_return: estimate("early", earlies),
+        window: window::agent_window(reps, spec),
+        learning: learning::check(agent),
         final_return: estimate("final", finals),
         final_eval_return: final_evals.map(|v| estimate("final_eval", v)),
         auc: estimate("auc", aucs),
@@ -156,9 +166,19 @@ pub struct Summary {
     pub band_method: String,
     /// How the table's intervals are computed.
     pub interval_method: String,
-    /// The episodes the early return averages (`--early`, by default 10 % of the fewest
-    /// episodes of any repetition, at least one).
-    pub early_episodes: usize,
+    /// The episodes the early return averages with an episode window (`--early K`); `null`
+    /// with a decision window (see `window`).
+    pub early_episodes: Option<usize>,
+    /// The window of the early return.
+    pub window: ReportWindow,
+    /// Δ of the equivalence tests (`--sesoi`), in return points.
+    pub sesoi: Option<f64>,
+    /// The agent every comparison is made against (`--baseline`), when given.
+    pub baseline: Option<String>,
+    /// How the verdicts are reached, in words.
+    pub verdict_method: String,
+    /// How the learning check is made, in words.
+    pub learning_method: String,
     /// How agents are compared.
     pub comparison_method: String,
     /// The figures written (file names in the output directory).
@@ -171,18 +191,78 @@ pub struct Summary {
     pub comparisons: Vec<Comparison>,
 }
 
+/// The window of a report's early return.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReportWindow {
+    /// `after_warmup` (the default), `decisions` (`--early-decisions`) or `episodes`
+    /// (`--early`).
+    pub kind: String,
+    /// The window in words, e.g. `episodes starting in decisions 1 000–5 000`.
+    pub words: String,
+    /// Decisions after the warm-up (`after_warmup`).
+    pub decisions_after_warmup: Option<u64>,
+    /// First decision (`decisions`).
+    pub from_decision: Option<u64>,
+    /// The decision after the last (`decisions`).
+    pub to_decision: Option<u64>,
+}
+
+impl ReportWindow {
+    /// The report's window for `spec`, worded for agents with warm-ups `warmups`.
+    pub fn new(spec: WindowSpec, warmups: &[u64]) -> ReportWindow {
+        let (from, to) = match spec {
+            WindowSpec::Decisions { from, to } => (Some(from), Some(to)),
+            _ => (None, None),
+        };
+        ReportWindow {
+            kind: spec.kind().into(),
+            words: spec.report_words(warmups),
+            decisions_after_warmup: match spec {
+                WindowSpec::AfterWarmup { decisions } => Some(decisions),
+                _ => None,
+            },
+            from_decision: from,
+            to_decision: to,
+        }
+    }
+}
+
+/// The verdicts' method, in words, for a report with Δ `sesoi`.
+pub fn verdict_method(sesoi: Option<f64>) -> String {
+    let tost = match sesoi {
+        Some(d) => format!(
+            "otherwise `equivalent` when TOST at α = 0.05 passes, i.e. the 90 % Student-t interval of the difference              (paired t of the per-seed differences; Welch's t when unpaired) lies inside ±{d} (--sesoi; not adjusted)"
+        ),
+        None => "no --sesoi was given, so equivalence is not tested".to_string(),
+    };
+    format!(
+        "on the window return: `better` / `worse` when the Holm-adjusted (across this report's comparisons) two-sided permutation p < 0.05          (exact sign flips of the per-seed differences when paired, up to 20 pairs; label permutation when unpaired) and A − B > 0 / < 0;          {tost}; otherwise `inconclusive`. The shaping verdict is the word only where B learned (learning check), else `no verdict`"
+    )
+}
+
+/// The learning check's method, in words.
+pub fn learning_method() -> String {
+    format!(
+        "per repetition, the mean return of the episodes starting after the warm-up minus that of the episodes starting inside it;          the mean over repetitions with its {:.0} % Student-t interval; learned when the interval lies above 0",
+        learning::LEVEL * 100.0
+    )
+}
+
 /// The comparisons' method, in words, for `resamples` resamples.
 pub fn comparison_method(resamples: usize) -> String {
     format!(
         "difference A − B with a percentile-bootstrap interval over repetitions and a two-sided permutation test: \
          paired by seed when both agents ran the same seeds (sign flips of the per-seed differences), \
-         else unpaired (permutations of the agent labels); exact when there are at most {resamples} rearrangements, \
-         else {resamples} Monte Carlo draws with p = (1 + count) / (1 + draws)"
+         else unpaired (permutations of the agent labels); exact when there are at most {} sign vectors (paired) or {resamples} splits (unpaired), \
+         else {resamples} Monte Carlo draws with p = (1 + count) / (1 + draws)",
+        (resamples as u64).max(crate::permutation::EXACT_SIGN_FLIPS)
     )
 }
 
 fn ci(e: &Estimate) -> String {
-    if e.per_repetition.len() < 2 {
+    if !e.mean.is_finite() {
+        "— (no value)".to_string()
+    } else if e.per_repetition.iter().filter(|v| v.is_finite()).count() < 2 {
         format!("{:.2} (one repetition, no interval)", e.mean)
     } else {
         format!("{:.2} [{:.2}, {:.2}]", e.mean, e.lo, e.hi)
@@ -213,8 +293,8 @@ pub fn markdown(s: &Summary) -> String {
     let _ = writeln!(md, "## Returns\n");
     let _ = writeln!(
         md,
-        "| Agent | Repetitions | Episodes per repetition | Early return (first {} episodes) | Final return (last 10 % of episodes) | Final eval return | AUC (mean return over all episodes) |",
-        s.early_episodes
+        "| Agent | Repetitions | Episodes per repetition | Early return ({}) | Final return (last 10 % of episodes) | Final eval return | AUC (mean return over all episodes) |",
+        s.window.words
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
     for a in &s.agents {
@@ -232,6 +312,24 @@ pub fn markdown(s: &Summary) -> String {
     }
     let _ = writeln!(
         md,
+        "\nEarly return: each repetition's mean return over its {} (an episode starts in decision s when s decisions were done before it; a window a–b holds starts s with a ≤ s < b), then the mean over repetitions.",
+        s.window.words
+    );
+    for a in &s.agents {
+        let w = &a.window;
+        let _ = writeln!(
+            md,
+            "- {}: {}; warm-up {} decisions ({}); {} episodes in the window per repetition{}",
+            a.name,
+            w.words,
+            crate::window::grouped(w.warmup_decisions),
+            w.warmup_source,
+            range(&w.episodes_per_repetition),
+            w.flag().map_or(String::new(), |f| format!(" — {f}"))
+        );
+    }
+    let _ = writeln!(
+        md,
         "\nIntervals: {:.0} % {} ({} resamples, seed {}).\n",
         s.confidence * 100.0,
         s.interval_method,
@@ -242,8 +340,8 @@ pub fn markdown(s: &Summary) -> String {
         let _ = writeln!(md, "## Comparisons\n");
         let _ = writeln!(
             md,
-            "| A − B | Repetitions | Early return (first {} episodes) | p | AUC | p | Final return | p |",
-            s.early_episodes
+            "| A − B | Repetitions | Early return ({}) | p | AUC | p | Final return | p |",
+            s.window.words
         );
         let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|");
         for c in &s.comparisons {
@@ -270,6 +368,8 @@ pub fn markdown(s: &Summary) -> String {
             s.comparison_method, s.bootstrap_resamples, s.seed
         );
     }
+    learning_md(&mut md, s);
+    verdicts_md(&mut md, s);
     let _ = writeln!(md, "## Training throughput\n");
     let _ = writeln!(
         md,
@@ -394,6 +494,111 @@ pub fn markdown(s: &Summary) -> String {
     md
 }
 
+/// The learning-check section of `summary.md`.
+fn learning_md(md: &mut String, s: &Summary) {
+    use std::fmt::Write;
+    let _ = writeln!(md, "## Learning check\n");
+    let _ = writeln!(
+        md,
+        "| Agent | Warm-up (decisions) | Post-warm-up − warm-up mean return | Learned |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---|");
+    for a in &s.agents {
+        let l = &a.learning;
+        let n = l.per_repetition.iter().flatten().count();
+        let cell = match n {
+            0 => "—".to_string(),
+            1 => format!("{:.2} (one repetition, no interval)", l.mean),
+            _ => format!("{:.2} [{:.2}, {:.2}]", l.mean, l.lo, l.hi),
+        };
+        let word = match l.learned {
+            Learned::Yes => "yes".to_string(),
+            Learned::No => "no".to_string(),
+            Learned::Unknown => format!("unknown: {}", l.reason),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {cell} | {word} |",
+            a.name,
+            crate::window::grouped(a.window.warmup_decisions)
+        );
+    }
+    let _ = writeln!(md, "\nLearning check: {}.\n", s.learning_method);
+}
+
+/// The verdicts section of `summary.md`.
+fn verdicts_md(md: &mut String, s: &Summary) {
+    use std::fmt::Write;
+    let with: Vec<(&Comparison, &crate::compare::Verdict)> = s
+        .comparisons
+        .iter()
+        .filter_map(|c| c.verdict.as_ref().map(|v| (c, v)))
+        .collect();
+    if with.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "## Verdicts\n");
+    let delta = s
+        .sesoi
+        .map_or("no --sesoi".to_string(), |d| format!("Δ = {d}"));
+    let _ = writeln!(
+        md,
+        "| A − B | Window | Pairs | Streams | Difference [90 % t interval] | p (permutation) | Holm p | TOST p ({delta}) | Verdict | B learned | Shaping verdict |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---:|---:|---:|---:|---|---|---|");
+    for (c, v) in &with {
+        let pairs = if c.paired {
+            format!("{} paired by seed", v.n)
+        } else {
+            format!("unpaired ({} repetitions)", v.n)
+        };
+        let streams = c.streams.as_ref().map_or("—".to_string(), |st| {
+            format!(
+                "{}: {}",
+                if st.shared { "shared" } else { "not shared" },
+                st.reason
+            )
+        });
+        let interval = match v.interval90 {
+            Some([lo, hi]) => format!("{:.2} [{lo:.2}, {hi:.2}]", v.difference),
+            None => format!("{:.2} (too few values for an interval)", v.difference),
+        };
+        let tost = v
+            .tost
+            .as_ref()
+            .map_or("—".to_string(), |t| format!("{:.4}", t.p_value));
+        let _ = writeln!(
+            md,
+            "| {} − {} | {} | {pairs} | {streams} | {interval} | {:.4}{} | {:.4} | {tost} | **{}** | {} | {} |",
+            c.a,
+            c.b,
+            v.window,
+            v.p_value,
+            if v.exact { " (exact)" } else { "" },
+            v.holm_p,
+            v.word.as_str(),
+            match v.b_learned {
+                Learned::Yes => "yes",
+                Learned::No => "no",
+                Learned::Unknown => "unknown",
+            },
+            v.shaping_verdict
+        );
+    }
+    let _ = writeln!(md);
+    for (c, v) in &with {
+        for note in &v.notes {
+            let _ = writeln!(md, "- {} − {}: {note}", c.a, c.b);
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nVerdicts ({} comparison(s), one Holm family): {}.\n",
+        with.len(),
+        s.verdict_method
+    );
+}
+
 /// An estimate with 4 significant decimals (shaping ratios are small).
 fn ci_precise(e: &Estimate) -> String {
     if e.per_repetition.len() < 2 {
@@ -418,6 +623,7 @@ mod tests {
                 .map(|(i, &r)| Episode {
                     episode: (i + 1) as f64,
                     env_steps: 10.0 * (i + 1) as f64,
+                    start_steps: 10.0 * i as f64,
                     wall_time_s: step_time * 10.0 * (i + 1) as f64,
                     ret: r,
                     shaped_return: None,
@@ -453,7 +659,8 @@ mod tests {
             stage: "a".into(),
             reps: vec![a, b],
         };
-        let s = summarise(&agent, 3, 1000, 7);
+        let spec = WindowSpec::Episodes { first: 3 };
+        let s = summarise(&agent, spec, 1000, 7);
         assert_eq!(
             (s.name.as_str(), s.scenario.as_str(), s.stage.as_str()),
             ("x/a", "x", "a")
@@ -484,7 +691,7 @@ mod tests {
             reps: vec![rep(&[1.0; 11], 0.01, 0), rep(&[2.0; 11], 0.01, 1)],
             ..agent.clone()
         };
-        let o = summarise(&other, 3, 1000, 7);
+        let o = summarise(&other, spec, 1000, 7);
         let c = crate::compare::compare(&s, &o, 1000, 7);
         assert!(c.paired && c.exact && c.permutations == 4);
         assert_eq!(c.seeds, Some(vec![0, 1]));
@@ -499,7 +706,12 @@ mod tests {
             band: "ci95".into(),
             band_method: "t".into(),
             interval_method: "bootstrap".into(),
-            early_episodes: 3,
+            early_episodes: Some(3),
+            window: ReportWindow::new(spec, &[0, 0]),
+            sesoi: None,
+            baseline: None,
+            verdict_method: verdict_method(None),
+            learning_method: learning_method(),
             comparison_method: comparison_method(1000),
             figures: vec!["f.png".into()],
             warnings: vec![],

@@ -149,6 +149,7 @@ mod tests {
                 .map(|i| Episode {
                     episode: i as f64,
                     env_steps: 10.0 * i as f64,
+                    start_steps: 10.0 * (i - 1) as f64,
                     wall_time_s: 0.5 * i as f64,
                     ret: 0.0,
                     shaped_return: None,
