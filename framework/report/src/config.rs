@@ -392,7 +392,10 @@ mod tests {
     fn warmup_and_seed_from_are_read_leniently() {
         let s = parse(RUN_RON).unwrap();
         let (_, ground) = stage(&s, "ground").unwrap();
-        assert_eq!(warmup(ground), (DQN_DEFAULT_WARMUP, WarmupSource::DqnDefault));
+        assert_eq!(
+            warmup(ground),
+            (DQN_DEFAULT_WARMUP, WarmupSource::DqnDefault)
+        );
         let w = parse("Train(name: \"g\", agent: Dqn(warmup_steps: 1000))").unwrap();
         assert_eq!(warmup(&w), (1000, WarmupSource::RunRon));
         let r = parse("Train(name: \"g\", agent: Random())").unwrap();
@@ -406,9 +409,19 @@ mod tests {
         assert_eq!(seed_from(&f), None);
         // The stream context leaves out the name, the seed and the blanked stages.
         let a = parse(RUN_RON).unwrap();
-        let b = parse(&RUN_RON.replace("seed: 7", "seed: 9").replace("omega: 2.5e-3", "omega: 0")).unwrap();
-        assert_eq!(first_difference(&stream_context(&a, &[1]), &stream_context(&b, &[1]), ""), None);
-        assert!(first_difference(&stream_context(&a, &[0]), &stream_context(&b, &[0]), "").is_some());
+        let b = parse(
+            &RUN_RON
+                .replace("seed: 7", "seed: 9")
+                .replace("omega: 2.5e-3", "omega: 0"),
+        )
+        .unwrap();
+        assert_eq!(
+            first_difference(&stream_context(&a, &[1]), &stream_context(&b, &[1]), ""),
+            None
+        );
+        assert!(
+            first_difference(&stream_context(&a, &[0]), &stream_context(&b, &[0]), "").is_some()
+        );
     }
 
     #[test]

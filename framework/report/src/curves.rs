@@ -250,7 +250,12 @@ fn curves_of(name: &str, reps: &[StageRun], smooth: usize, kind: BandKind) -> Ag
     for i in 0..most {
         let present: Vec<&&StageRun> = with_evals.iter().filter(|r| r.evals.len() > i).collect();
         let values: Vec<f64> = present.iter().map(|r| r.evals[i].mean_return).collect();
-        let x = stats::mean(&present.iter().map(|r| r.evals[i].episode).collect::<Vec<_>>());
+        let x = stats::mean(
+            &present
+                .iter()
+                .map(|r| r.evals[i].episode)
+                .collect::<Vec<_>>(),
+        );
         eval_by_episode.push(x, &values);
     }
     eval_by_episode.warmup_end = by_episode.warmup_end;
@@ -331,7 +336,10 @@ mod tests {
         assert_eq!((w.counts[0], *w.counts.last().unwrap()), (2, 1));
         let drop = w.drops();
         assert_eq!(drop.len(), 1);
-        assert!(w.x[drop[0].0] > 2.0 && w.x[drop[0].0 - 1] <= 2.0, "{drop:?}");
+        assert!(
+            w.x[drop[0].0] > 2.0 && w.x[drop[0].0 - 1] <= 2.0,
+            "{drop:?}"
+        );
         // Decisions: episodes end at 10, 20, 30 and 10, 20, 30, 40 decisions.
         let d = &c.by_decisions;
         assert_eq!((d.x[0], *d.x.last().unwrap()), (10.0, 40.0));

@@ -191,8 +191,7 @@ pub fn generate(opts: &Options) -> Result<summary::Summary> {
         .collect();
     let mut figures = Vec::new();
     // One colour per agent label, the same on every figure.
-    let colors: Vec<plotters::style::RGBColor> =
-        (0..curves.len()).map(plot::agent_color).collect();
+    let colors: Vec<plotters::style::RGBColor> = (0..curves.len()).map(plot::agent_color).collect();
     let series = |pick: fn(&curves::AgentCurves) -> &curves::Band| -> Vec<plot::Series<'_>> {
         curves
             .iter()
@@ -344,10 +343,7 @@ fn pair_streams(a: &agents::Agent, b: &agents::Agent, seeds: Option<&[u64]>) -> 
         return streams::streams(&a.reps[0], &b.reps[0], false);
     };
     fn rep(agent: &agents::Agent, seed: u64) -> Option<&data::StageRun> {
-        agent
-            .reps
-            .iter()
-            .find(|r| r.provenance.seed == Some(seed))
+        agent.reps.iter().find(|r| r.provenance.seed == Some(seed))
     }
     let mut first = None;
     for &seed in seeds {

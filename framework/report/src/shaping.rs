@@ -84,7 +84,10 @@ pub fn ratio_curve(agent: &Agent, kind: BandKind) -> Band {
     let mut band = Band::new(kind, agent.reps.len());
     let longest = ratios.iter().map(Vec::len).max().unwrap_or(0);
     for i in 0..longest {
-        let values: Vec<f64> = ratios.iter().filter_map(|r| r.get(i).copied().flatten()).collect();
+        let values: Vec<f64> = ratios
+            .iter()
+            .filter_map(|r| r.get(i).copied().flatten())
+            .collect();
         let x = agent
             .reps
             .iter()

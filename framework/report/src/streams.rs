@@ -94,9 +94,9 @@ pub fn streams(a: &StageRun, b: &StageRun, paired: bool) -> Streams {
                 .zip(b.provenance.stage_config.as_ref())
                 .and_then(|(x, y)| config::first_difference(x, y, &format!("stages[{own_a}]")));
             match diff {
-                Some(d) => format!(
-                    "same stage index {own_a} of runs that differ only in that stage ({d})"
-                ),
+                Some(d) => {
+                    format!("same stage index {own_a} of runs that differ only in that stage ({d})")
+                }
                 None => format!("same stage index {own_a} of runs with equal settings"),
             }
         }
@@ -143,13 +143,21 @@ mod tests {
     fn shared_streams_by_the_rules() {
         let plain = RUN.replace("SEED", "");
         let s = streams(&run(&plain, "lpsa"), &run(&plain, "dqn"), true);
-        assert!(!s.shared && s.reason.contains("different stage indices (1 and 2)"), "{s:?}");
+        assert!(
+            !s.shared && s.reason.contains("different stage indices (1 and 2)"),
+            "{s:?}"
+        );
         let keyed = RUN.replace("SEED", ", seed_from: Some(\"lpsa\")");
         let s = streams(&run(&keyed, "lpsa"), &run(&keyed, "dqn"), true);
-        assert!(s.shared && s.reason.contains("`dqn` draws `lpsa`'s streams"), "{s:?}");
+        assert!(
+            s.shared && s.reason.contains("`dqn` draws `lpsa`'s streams"),
+            "{s:?}"
+        );
         assert!(!streams(&run(&keyed, "lpsa"), &run(&keyed, "dqn"), false).shared);
         // Sweep points: the same stage of runs that differ only in its omega.
-        let other = plain.replace("omega: 0.0025", "omega: 0").replace("\"f4\"", "\"f4b\"");
+        let other = plain
+            .replace("omega: 0.0025", "omega: 0")
+            .replace("\"f4\"", "\"f4b\"");
         let s = streams(&run(&plain, "lpsa"), &run(&other, "lpsa"), true);
         assert!(
             s.shared && s.reason.contains("stages[1].shaper.omega: 0.0025 vs 0"),

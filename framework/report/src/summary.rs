@@ -6,10 +6,10 @@
 use crate::agents::Agent;
 use crate::compare::{Comparison, Difference};
 use crate::learning::{self, Learned, Learning};
-use crate::window::{self, AgentWindow, WindowSpec};
 use crate::shaping::{self, Shaping};
 use crate::stats::{self, Interval};
 use crate::throughput::{self, Throughput};
+use crate::window::{self, AgentWindow, WindowSpec};
 use serde::Serialize;
 
 /// The fraction of a repetition's last episodes whose mean return is its final return.
@@ -231,19 +231,19 @@ impl ReportWindow {
 pub fn verdict_method(sesoi: Option<f64>) -> String {
     let tost = match sesoi {
         Some(d) => format!(
-            "otherwise `equivalent` when TOST at α = 0.05 passes, i.e. the 90 % Student-t interval of the difference              (paired t of the per-seed differences; Welch's t when unpaired) lies inside ±{d} (--sesoi; not adjusted)"
+            "otherwise `equivalent` when TOST at α = 0.05 passes, i.e. the 90 % Student-t interval of the difference (paired t of the per-seed differences; Welch's t when unpaired) lies inside ±{d} (--sesoi; not adjusted)"
         ),
         None => "no --sesoi was given, so equivalence is not tested".to_string(),
     };
     format!(
-        "on the window return: `better` / `worse` when the Holm-adjusted (across this report's comparisons) two-sided permutation p < 0.05          (exact sign flips of the per-seed differences when paired, up to 20 pairs; label permutation when unpaired) and A − B > 0 / < 0;          {tost}; otherwise `inconclusive`. The shaping verdict is the word only where B learned (learning check), else `no verdict`"
+        "on the window return: `better` / `worse` when the Holm-adjusted (across this report's comparisons) two-sided permutation p < 0.05 (exact sign flips of the per-seed differences when paired, up to 20 pairs; label permutation when unpaired) and A − B > 0 / < 0; {tost}; otherwise `inconclusive`. The shaping verdict is the word only where B learned (learning check), else `no verdict`"
     )
 }
 
 /// The learning check's method, in words.
 pub fn learning_method() -> String {
     format!(
-        "per repetition, the mean return of the episodes starting after the warm-up minus that of the episodes starting inside it;          the mean over repetitions with its {:.0} % Student-t interval; learned when the interval lies above 0",
+        "per repetition, the mean return of the episodes starting after the warm-up minus that of the episodes starting inside it; the mean over repetitions with its {:.0} % Student-t interval; learned when the interval lies above 0",
         learning::LEVEL * 100.0
     )
 }
@@ -270,7 +270,20 @@ fn ci(e: &Estimate) -> String {
 }
 
 fn diff_cell(d: &Difference) -> String {
-    format!("{:.2} [{:.2}, {:.2}]", d.difference, d.lo, d.hi)
+    if d.difference.is_finite() {
+        format!("{:.2} [{:.2}, {:.2}]", d.difference, d.lo, d.hi)
+    } else {
+        "— (no value)".to_string()
+    }
+}
+
+/// A p-value with four decimals, `< 0.0001` below that.
+fn p_cell(p: f64) -> String {
+    if p < 1e-4 {
+        "< 0.0001".to_string()
+    } else {
+        format!("{p:.4}")
+    }
 }
 
 fn range(v: &[u64]) -> String {
@@ -458,7 +471,8 @@ pub fn markdown(s: &Summary) -> String {
         let _ = writeln!(
             md,
             "Mean over repetitions with a band ({}); training returns smoothed by a moving average of {} episodes \
-             (evaluations and shaping ratios are not smoothed); curves end where the shortest repetition ends.\n",
+             (evaluations and shaping ratios are not smoothed); curves run to each repetition's end, a circle marking where the number of repetitions \
+             still running falls (n = k after it); a dashed line in the agent's colour marks the end of its warm-up; every agent has one colour on every figure.\n",
             s.band_method, s.smooth
         );
         for f in &s.figures {
@@ -561,21 +575,24 @@ fn verdicts_md(md: &mut String, s: &Summary) {
         });
         let interval = match v.interval90 {
             Some([lo, hi]) => format!("{:.2} [{lo:.2}, {hi:.2}]", v.difference),
-            None => format!("{:.2} (too few values for an interval)", v.difference),
+            None if v.difference.is_finite() => {
+                format!("{:.2} (too few values for an interval)", v.difference)
+            }
+            None => "— (no value)".to_string(),
         };
         let tost = v
             .tost
             .as_ref()
-            .map_or("—".to_string(), |t| format!("{:.4}", t.p_value));
+            .map_or("—".to_string(), |t| p_cell(t.p_value));
         let _ = writeln!(
             md,
-            "| {} − {} | {} | {pairs} | {streams} | {interval} | {:.4}{} | {:.4} | {tost} | **{}** | {} | {} |",
+            "| {} − {} | {} | {pairs} | {streams} | {interval} | {}{} | {} | {tost} | **{}** | {} | {} |",
             c.a,
             c.b,
             v.window,
-            v.p_value,
+            p_cell(v.p_value),
             if v.exact { " (exact)" } else { "" },
-            v.holm_p,
+            p_cell(v.holm_p),
             v.word.as_str(),
             match v.b_learned {
                 Learned::Yes => "yes",

@@ -121,8 +121,7 @@ pub fn t_interval_at(xs: &[f64], level: f64) -> Option<Interval> {
             hi: m,
         }),
         _ => {
-            let half = stats::t_quantile(0.5 + level / 2.0, (n - 1) as f64)
-                * stats::sample_std(xs)
+            let half = stats::t_quantile(0.5 + level / 2.0, (n - 1) as f64) * stats::sample_std(xs)
                 / (n as f64).sqrt();
             Some(Interval {
                 mean: m,
