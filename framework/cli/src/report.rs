@@ -8,6 +8,8 @@ use std::process::ExitCode;
 /// The band drawn around each mean curve.
 #[derive(Clone, Copy, ValueEnum)]
 enum Band {
+    /// The 95 % percentile-bootstrap interval of the mean over repetitions (the tables' method).
+    Boot95,
     /// The 95 % Student-t confidence interval of the mean over repetitions.
     Ci95,
     /// The mean ± one sample standard deviation over repetitions.
@@ -18,6 +20,8 @@ enum Band {
 #[derive(Args)]
 #[command(
     after_help = "Writes return_vs_episodes.png, return_vs_wall_time.png, eval_return_vs_episodes.png (when eval.csv has at least two evaluations), shaping_ratio_<label>.png and shaping_strip_<label>.png per shaped agent (`/` in the label written `_`), summary.md and summary.json.\n\n\
+The early (window) return is by default each repetition's mean over the episodes that start in the --window-decisions decisions after its stage's warm-up (warmup_steps of the agent in run.ron; the Dqn default 10000 when absent; 0 for agents without one): \"episodes starting in decisions 1 000–5 000\" for a warm-up of 1000. --early-decisions A..B gives the decisions outright, --early K the first K episodes; a window with episodes inside the warm-up is flagged in every table.\n\n\
+Each comparison A − B gets a verdict on the window return: better / worse when the Holm-adjusted (across the report's comparisons) exact permutation p < 0.05, else equivalent when TOST passes (the 90 % paired-t interval inside ±--sesoi), else inconclusive; the shaping verdict is printed only where B learned (learning check: post-warm-up minus warm-up mean return, 95 % t interval above 0), and each comparison says whether its pairs share random streams.\n\n\
 Agents are labelled <scenario>/<stage> (the scenario's `name` in run.ron, else its file name), so the `ground` stages of an lpsa and a dqn run are two curves. Repetitions of one label are pooled only if their stage entry in run.ron and the env are equal; a stage reached twice (the same directory, or a stage reused from the artifact cache) is counted once. Summaries give per agent the early, final and AUC returns with 95 % bootstrap intervals, and for every pair of agents the difference A − B with an interval and a permutation-test p-value (paired by seed when both ran the same seeds).\n\n\
 Examples:\n  rlrt report runs/compare-cartpole-20261212-101500\n  rlrt report runs/a runs/b --out figures --smooth 20 --band sd\n  rlrt report runs/lpsa-1 runs/lpsa-2 --label runs/lpsa-2=lpsa-big-vae"
 )]
@@ -40,12 +44,28 @@ pub struct ReportArgs {
     /// same numbers).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Episodes the early return averages (default: 10 % of the fewest episodes any
-    /// repetition of any agent ran, at least 1).
-    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    /// An episode window: the early return averages each repetition's first K episodes
+    /// (instead of the default decision window after the warm-up).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..), conflicts_with_all = ["window_decisions", "early_decisions"])]
     early: Option<u64>,
-    /// The band around each mean curve on the figures (its kind is written on every figure).
-    #[arg(long, value_enum, default_value = "ci95")]
+    /// The early return averages the episodes that start in the W decisions after each
+    /// stage's warm-up, i.e. in decisions [warm-up, warm-up + W).
+    #[arg(long, value_name = "W", default_value_t = rlrt_report::window::DEFAULT_WINDOW_DECISIONS, value_parser = clap::value_parser!(u64).range(1..))]
+    window_decisions: u64,
+    /// The early return averages the episodes that start in decisions [A, B), e.g.
+    /// `1000..5000` (a window inside a stage's warm-up is flagged).
+    #[arg(long, value_name = "A..B", value_parser = parse_decisions, conflicts_with = "window_decisions")]
+    early_decisions: Option<(u64, u64)>,
+    /// The smallest effect of interest Δ, in return points: a comparison whose 90 % interval
+    /// lies inside ±Δ (TOST) is `equivalent`. Without it equivalence is not tested.
+    #[arg(long, value_name = "D")]
+    sesoi: Option<f64>,
+    /// Compare every other agent against this one (its label, as B) instead of every pair;
+    /// fewer comparisons make a smaller Holm family.
+    #[arg(long, value_name = "LABEL")]
+    baseline: Option<String>,
+    /// The band around each mean curve on the figures (its method is written on every figure).
+    #[arg(long, value_enum, default_value = "boot95")]
     band: Band,
     /// Use NAME instead of DIR's scenario name in its agents' labels (`NAME/<stage>`), e.g. to
     /// keep two runs of one scenario apart. Repeatable; DIR must be one of the run directories.
@@ -95,6 +115,25 @@ fn write_strips(summary: &rlrt_report::summary::Summary, out: &Path, episode_see
     }
 }
 
+/// `A..B` (decisions, A < B).
+fn parse_decisions(s: &str) -> Result<(u64, u64), String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("`{s}` is not A..B (decisions, e.g. 1000..5000)"))?;
+    let parse = |x: &str| {
+        x.trim().replace('_', "").parse::<u64>().map_err(|_| {
+            format!("`{s}`: `{x}` is not a number of decisions (expected A..B, e.g. 1000..5000)")
+        })
+    };
+    let (a, b) = (parse(a)?, parse(b)?);
+    if a >= b {
+        return Err(format!(
+            "`{s}`: the window is empty; A must be below B (e.g. 1000..5000)"
+        ));
+    }
+    Ok((a, b))
+}
+
 /// `DIR=NAME` (split at the last `=`).
 fn parse_label(s: &str) -> Result<(PathBuf, String), String> {
     let (dir, name) = s
@@ -122,12 +161,19 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         smooth: args.smooth as usize,
         bootstrap: args.bootstrap as usize,
         seed: args.seed,
-        early: args
-            .early
-            .map(usize::try_from)
-            .transpose()
-            .context("--early is too large")?,
+        window: match (args.early, args.early_decisions) {
+            (Some(k), _) => rlrt_report::window::WindowSpec::Episodes {
+                first: usize::try_from(k).context("--early is too large")?,
+            },
+            (None, Some((from, to))) => rlrt_report::window::WindowSpec::Decisions { from, to },
+            (None, None) => rlrt_report::window::WindowSpec::AfterWarmup {
+                decisions: args.window_decisions,
+            },
+        },
+        sesoi: args.sesoi,
+        baseline: args.baseline,
         band: match args.band {
+            Band::Boot95 => rlrt_report::curves::BandKind::Boot95,
             Band::Ci95 => rlrt_report::curves::BandKind::Ci95,
             Band::Sd => rlrt_report::curves::BandKind::Sd,
         },
@@ -163,6 +209,39 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
             c.final_return.lo,
             c.final_return.hi,
             c.final_return.p_value
+        );
+    }
+    println!("window: {}", summary.window.words);
+    for a in &summary.agents {
+        let l = &a.learning;
+        let word = match l.learned {
+            rlrt_report::learning::Learned::Yes => "yes",
+            rlrt_report::learning::Learned::No => "no",
+            rlrt_report::learning::Learned::Unknown => "unknown",
+        };
+        println!("{}: learned: {word} ({})", a.name, l.reason);
+    }
+    for c in &summary.comparisons {
+        let Some(v) = &c.verdict else { continue };
+        let interval = v.interval90.map_or(String::new(), |[lo, hi]| {
+            format!(" [{lo:.2}, {hi:.2}] (90 % t)")
+        });
+        let tost = v.tost.map_or(String::new(), |t| {
+            format!(", TOST p = {:.4} (Δ = {})", t.p_value, t.sesoi)
+        });
+        println!(
+            "{} − {}: verdict {} on {}: difference {:.2}{interval}, Holm p = {:.4}{tost}; streams {}; shaping verdict: {}",
+            c.a,
+            c.b,
+            v.word.as_str(),
+            v.window,
+            v.difference,
+            v.holm_p,
+            match &c.streams {
+                Some(s) if s.shared => "shared",
+                _ => "not shared",
+            },
+            v.shaping_verdict
         );
     }
     if !args.no_strip {
