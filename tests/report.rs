@@ -167,9 +167,15 @@ fn decode_png(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
     (info.width, info.height, pixels)
 }
 
-/// Checks a figure: a valid PNG of the report's size, with each agent's colour drawn and text
-/// (the glyphs of the title) on it.
+/// Checks a figure: a valid PNG of the report's size, with the colours of the first `agents`
+/// agents drawn and text (the glyphs of the title) on it.
 fn check_figure(path: &Path, agents: usize) {
+    check_figure_colours(path, &(0..agents).collect::<Vec<_>>());
+}
+
+/// Checks a figure like [`check_figure`], with the colours of the agents at `indices` (their
+/// places in the report's agents: one colour per agent on every figure).
+fn check_figure_colours(path: &Path, indices: &[usize]) {
     assert!(path.is_file(), "{} missing", path.display());
     let (w, h, pixels) = decode_png(path);
     assert_eq!(
@@ -178,7 +184,8 @@ fn check_figure(path: &Path, agents: usize) {
         "{}",
         path.display()
     );
-    for (i, c) in rlrt_report::plot::PALETTE[..agents].iter().enumerate() {
+    for &i in indices {
+        let c = rlrt_report::plot::agent_color(i);
         let want = [c.0, c.1, c.2];
         let n = pixels.iter().filter(|p| **p == want).count();
         // Legend swatch and curve: lines are drawn without anti-aliasing, in the exact colour.
@@ -198,6 +205,13 @@ fn check_figure(path: &Path, agents: usize) {
         "{}: only {title} dark pixels in the title rows: is text drawn?",
         path.display()
     );
+}
+
+/// Pixels of a figure drawn in the colour of the agent at `index`.
+fn colour_pixels(path: &Path, index: usize) -> usize {
+    let c = rlrt_report::plot::agent_color(index);
+    let (_, _, pixels) = decode_png(path);
+    pixels.iter().filter(|p| **p == [c.0, c.1, c.2]).count()
 }
 
 fn run_scenario(out: &Path, extra: &[&str]) {
@@ -248,7 +262,7 @@ fn sources(agent: &Value) -> Vec<PathBuf> {
 /// Checks every agent's numbers in summary.json against `expected` (agent → its repetitions'
 /// stage directories), recomputed from the CSV files (no stage has an ActionRepeat).
 fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
-    let early = summary["early_episodes"].as_u64().unwrap() as usize;
+    assert_eq!(summary["window"]["kind"], "after_warmup");
     let agents = summary["agents"].as_array().unwrap();
     let names: Vec<&str> = agents.iter().map(|a| a["name"].as_str().unwrap()).collect();
     let want_names: Vec<&str> = expected.iter().map(|(n, _)| *n).collect();
@@ -274,9 +288,30 @@ fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
             })
             .collect();
         check_estimate(name, "final_return", &agent["final_return"], &finals);
-        let earlies: Vec<f64> = reps
+        // The window: the episodes starting in the 4 000 decisions after the stage's warm-up
+        // (warmup_steps in run.ron; none for Random), each start being env_steps − length.
+        let w = &agent["window"];
+        let warmup = w["warmup_decisions"].as_u64().unwrap() as f64;
+        assert_eq!(num(&w["from_decision"]), warmup, "{name}");
+        assert_eq!(num(&w["to_decision"]), warmup + 4000.0, "{name}");
+        let earlies: Vec<f64> = dirs
             .iter()
-            .map(|r| mean(&r.returns[..early.min(r.returns.len())]))
+            .map(|d| {
+                let ep = d.join("episodes.csv");
+                let (steps, lengths, rets) = (
+                    column(&ep, "env_steps"),
+                    column(&ep, "length"),
+                    column(&ep, "return"),
+                );
+                let inside: Vec<f64> = (0..rets.len())
+                    .filter(|&i| {
+                        let start = steps[i] - lengths[i];
+                        start >= warmup && start < warmup + 4000.0
+                    })
+                    .map(|i| rets[i])
+                    .collect();
+                mean(&inside)
+            })
             .collect();
         check_estimate(name, "early_return", &agent["early_return"], &earlies);
         let evals: Vec<f64> = reps.iter().map(|r| r.last_eval.unwrap()).collect();
@@ -511,7 +546,10 @@ fn comparison_report_matches_the_metrics_files() {
     );
     let warnings = summary["warnings"].to_string();
     assert!(
-        warnings.contains("dqn") && warnings.contains("stops at 20"),
+        warnings.contains("dqn")
+            && warnings.contains(
+                "repetitions ran 20 to 40 episodes; the curves run to each repetition's end"
+            ),
         "the shorter repetition is reported: {warnings}"
     );
     assert!(
@@ -718,7 +756,13 @@ fn an_lpsa_and_a_dqn_ground_stage_are_two_curves() {
         agent(&summary, "dqn/ground")["shaping"].is_null(),
         "not shaped"
     );
-    check_figure(&out.join("shaping_ratio_lpsa_ground.png"), 1);
+    // lpsa/ground is the second agent: its shaping figure is drawn in the second colour, as on
+    // the other figures, and the first agent's colour is not on it.
+    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
+    assert_eq!(
+        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
+        0
+    );
     let figures = summary["figures"].to_string();
     assert!(
         figures.contains("shaping_ratio_lpsa_ground.png"),
@@ -1057,7 +1101,6 @@ fn statistics_match_a_hand_made_data_set() {
         10.0 / 35.0
     );
 
-    // The default early window is 10 % of the fewest episodes (5), at least one.
     let again = tmp.path().join("again");
     report_ok(&[
         alpha.to_str().unwrap(),
@@ -1066,13 +1109,20 @@ fn statistics_match_a_hand_made_data_set() {
         again.to_str().unwrap(),
     ]);
     let s = read_json(&again.join("summary.json"));
-    assert_eq!(s["early_episodes"], 1);
-    assert_eq!(s["band"], "ci95");
+    // The default window is in decisions after the warm-up: Random agents have none, so it is
+    // the episodes starting in decisions 0–4 000: all five of 10 decisions each.
+    assert!(s["early_episodes"].is_null());
+    assert_eq!(s["window"]["kind"], "after_warmup");
+    assert_eq!(
+        s["window"]["words"],
+        "episodes starting in decisions 0–4 000"
+    );
+    assert_eq!(s["band"], "boot95");
     check_estimate(
         "alpha",
         "early_return",
         &agent(&s, "alpha/train")["early_return"],
-        &hand_numbers(&alpha, 1).0,
+        &hand_numbers(&alpha, 5).0,
     );
 
     // Every figure says its smoothing and band (the subtitle), drawn for the three agents.
@@ -1160,6 +1210,11 @@ fn report_help_explains_every_flag() {
         "--bootstrap",
         "--seed",
         "--early <K>",
+        "--window-decisions <W>",
+        "--early-decisions <A..B>",
+        "--sesoi <D>",
+        "--baseline <LABEL>",
+        "boot95",
         "--band",
         "ci95",
         "sd",
@@ -1203,5 +1258,408 @@ fn agent_selects_labels_and_an_unknown_one_is_an_error_that_lists_them() {
             "--agent lpsa/grund: no such agent",
             "lpsa/abstract, lpsa/ground, dqn/ground",
         ],
+    );
+}
+
+/// Reads `rep-<k>/<stage>/episodes.csv` of a hand-made run directory for k = 0..8.
+fn per_seed_returns(run: &Path, stage: &str) -> Vec<Vec<f64>> {
+    (0..8)
+        .map(|k| column(&run.join(format!("rep-{k}/{stage}/episodes.csv")), "return"))
+        .collect()
+}
+
+fn comparison<'a>(summary: &'a Value, a: &str, b: &str) -> &'a Value {
+    summary["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["a"] == a && c["b"] == b)
+        .unwrap_or_else(|| panic!("no {a} − {b} in {}", summary["comparisons"]))
+}
+
+/// The hand-made data set of `tests/fixtures/report-verdict`: 8 seeds per agent, Dqn with
+/// `warmup_steps: 100`, 10 episodes of 50 decisions each (episodes 1 and 2 start inside the
+/// warm-up, at decisions 0 and 50). Per seed k:
+/// - `dqn/ground` (unshaped): −80 in the warm-up, then −40 + k + 2 (j − 3) in episode j;
+/// - `lpsa/ground`: the same warm-up, then dqn's return + 10 + k (differences 10, …, 17);
+/// - `omega0/ground` (ω = 0): the same warm-up, then dqn's + e_k, e = ±0.4, ±0.2, ±0.3, ±0.1;
+/// - `flat/lpsa` and `flat/dqn` (one run; `dqn` has `seed_from: Some("lpsa")`): dqn alternates
+///   −80 + k and −79 + k throughout (it does not learn), lpsa is 5 above it after the warm-up.
+///
+/// The three ground runs differ only in stage 0's shaper, so their pairs share streams.
+#[test]
+fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
+    let dir = |name: &str| fixture(&format!("report-verdict/{name}"));
+    let (omega0, lpsa, dqn, flat) = (dir("omega0"), dir("lpsa"), dir("dqn"), dir("flat"));
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("all");
+    let (stdout, _) = report_ok(&[
+        &s(&omega0),
+        &s(&lpsa),
+        &s(&dqn),
+        "--out",
+        out.to_str().unwrap(),
+        "--sesoi",
+        "2",
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(
+        names(&summary),
+        ["omega0/ground", "lpsa/ground", "dqn/ground"]
+    );
+    // The default window: episodes starting in the 4 000 decisions after the warm-up of 100,
+    // i.e. episodes 3–10 (starts 100 … 450).
+    assert_eq!(
+        summary["window"]["words"],
+        "episodes starting in decisions 100–4 100"
+    );
+    let window_means = |run: &Path| -> Vec<f64> {
+        per_seed_returns(run, "ground")
+            .iter()
+            .map(|r| mean(&r[2..]))
+            .collect()
+    };
+    let dqn_w: Vec<f64> = (0..8).map(|k| -33.0 + k as f64).collect();
+    assert_eq!(window_means(&dqn), dqn_w, "the fixture as described");
+    check_estimate(
+        "dqn/ground",
+        "early_return",
+        &agent(&summary, "dqn/ground")["early_return"],
+        &dqn_w,
+    );
+    let w = &agent(&summary, "dqn/ground")["window"];
+    assert_eq!(
+        (w["warmup_decisions"].as_u64(), w["from_decision"].as_u64()),
+        (Some(100), Some(100))
+    );
+    assert_eq!(w["warmup_source"], "warmup_steps in run.ron");
+    assert_eq!(nums(&w["episodes_per_repetition"]), vec![8.0; 8]);
+
+    // Learning check: post-warm-up mean minus warm-up mean, per seed 47 + k for dqn.
+    let l = &agent(&summary, "dqn/ground")["learning"];
+    let want: Vec<f64> = (0..8).map(|k| 47.0 + k as f64).collect();
+    assert_eq!(nums(&l["per_repetition"]), want);
+    let half = 2.364_624_252 * (6.0_f64).sqrt() / 8f64.sqrt(); // t(0.975, 7) · s/√8, s² = 6
+    assert!(close(num(&l["mean"]), 50.5), "{l}");
+    assert!((num(&l["lo"]) - (50.5 - half)).abs() < 1e-6, "{l}");
+    assert_eq!(l["learned"], "yes");
+
+    // Exact sign-flip p-values over 2⁸ = 256 sign vectors: 2/256 where every difference has
+    // one sign (omega0 − lpsa all negative, lpsa − dqn = 10 … 17), 1 for omega0 − dqn (Σ e = 0).
+    // Holm over the three: sorted 2/256 × 3 = 0.0234375, 2/256 × 2 raised to it, 1 × 1 = 1.
+    let (c1, c2, c3) = (
+        comparison(&summary, "omega0/ground", "lpsa/ground"),
+        comparison(&summary, "omega0/ground", "dqn/ground"),
+        comparison(&summary, "lpsa/ground", "dqn/ground"),
+    );
+    for (c, p, holm, word) in [
+        (c1, 2.0 / 256.0, 0.0234375, "worse"),
+        (c2, 1.0, 1.0, "equivalent"),
+        (c3, 2.0 / 256.0, 0.0234375, "better"),
+    ] {
+        let v = &c["verdict"];
+        assert_eq!(num(&v["p_value"]), p, "{v}");
+        assert_eq!(v["exact"], true, "{v}");
+        assert!(close(num(&v["holm_p"]), holm), "{v}");
+        assert_eq!(v["family"], 3);
+        assert_eq!(v["word"], word, "{v}");
+        assert_eq!(v["b_learned"], "yes");
+        assert_eq!(
+            v["shaping_verdict"], word,
+            "B learned, so the word is the verdict"
+        );
+        assert_eq!(c["streams"]["shared"], true, "{}", c["streams"]);
+    }
+    assert!(
+        c1["streams"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("same stage index 0 of runs that differ only in that stage (stages[0].shaper.omega: 0 vs 0.0025)"),
+        "{}",
+        c1["streams"]
+    );
+    assert!(
+        c3["streams"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("stages[0].shaper: Lpsa("),
+        "{}",
+        c3["streams"]
+    );
+    // TOST for omega0 − dqn: d = e, mean 0, s² = 0.6/7; the 90 % paired-t interval is
+    // ± t(0.95, 7) · s/√8 = ± 0.196107, inside ±2.
+    let t = &c2["verdict"]["tost"];
+    let half90 = 1.894_578_605 * (0.6_f64 / 7.0).sqrt() / 8f64.sqrt();
+    assert!((half90 - 0.196_107).abs() < 1e-6, "{half90}");
+    assert!((num(&t["lo90"]) + half90).abs() < 1e-6, "{t}");
+    assert!((num(&t["hi90"]) - half90).abs() < 1e-6, "{t}");
+    assert_eq!(t["equivalent"], true);
+    assert!(num(&t["p_value"]) < 1e-4, "{t}");
+    // The 95 % interval of the paired difference for lpsa − dqn is 13.5 ± …, its 90 % interval
+    // 13.5 ± t(0.95, 7) · s/√8 with s² = 6.
+    let i90 = nums(&c3["verdict"]["interval90"]);
+    let h = 1.894_578_605 * 6f64.sqrt() / 8f64.sqrt();
+    assert!((i90[0] - (13.5 - h)).abs() < 1e-6 && (i90[1] - (13.5 + h)).abs() < 1e-6);
+
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for needle in [
+        "Early return (episodes starting in decisions 100–4 100)",
+        "## Learning check",
+        "| dqn/ground | 100 | 50.50 [",
+        "## Verdicts",
+        "| lpsa/ground − dqn/ground | episodes starting in decisions 100–4 100 | 8 paired by seed | shared: same stage index 0",
+        "| 0.0078 (exact) | 0.0234 |",
+        "| **better** | yes | better |",
+        "| **worse** | yes | worse |",
+        "| **equivalent** | yes | equivalent |",
+        "TOST p (Δ = 2)",
+        "one Holm family",
+    ] {
+        assert!(md.contains(needle), "summary.md lacks `{needle}`:\n{md}");
+    }
+    assert!(
+        stdout.contains(
+            "lpsa/ground − dqn/ground: verdict better on episodes starting in decisions 100–4 100"
+        ) && stdout.contains("shaping verdict: better")
+            && stdout.contains("dqn/ground: learned: yes")
+            && stdout.contains("window: episodes starting in decisions 100–4 100"),
+        "{stdout}"
+    );
+    // One colour per agent on every figure: lpsa/ground (the second agent) has the second
+    // colour on its shaping figure too, and not the first.
+    for fig in [
+        rlrt_report::FIG_EPISODES,
+        rlrt_report::FIG_DECISIONS,
+        rlrt_report::FIG_WALL_TIME,
+    ] {
+        check_figure(&out.join(fig), 3);
+    }
+    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
+    assert_eq!(
+        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
+        0
+    );
+
+    // A smaller Δ: the interval ±0.196 is not inside ±0.15, so omega0 − dqn is inconclusive.
+    let narrow = tmp.path().join("narrow");
+    report_ok(&[
+        &s(&omega0),
+        &s(&dqn),
+        "--out",
+        narrow.to_str().unwrap(),
+        "--sesoi",
+        "0.15",
+    ]);
+    let n = read_json(&narrow.join("summary.json"));
+    let v = &n["comparisons"][0]["verdict"];
+    assert_eq!(
+        (v["word"].as_str(), v["family"].as_u64()),
+        (Some("inconclusive"), Some(1))
+    );
+    assert_eq!(v["tost"]["equivalent"], false);
+    // Without --sesoi equivalence is not tested, and the summary says so.
+    report_ok(&[&s(&omega0), &s(&dqn), "--out", narrow.to_str().unwrap()]);
+    let n = read_json(&narrow.join("summary.json"));
+    let v = &n["comparisons"][0]["verdict"];
+    assert_eq!(v["word"], "inconclusive");
+    assert!(v["tost"].is_null());
+    assert!(v["notes"].to_string().contains("no --sesoi"), "{v}");
+
+    // --window-decisions 200: episodes starting in decisions 100–300, episodes 3–6.
+    let short = tmp.path().join("short");
+    report_ok(&[
+        &s(&dqn),
+        "--out",
+        short.to_str().unwrap(),
+        "--window-decisions",
+        "200",
+    ]);
+    let w = read_json(&short.join("summary.json"));
+    assert_eq!(
+        w["window"]["words"],
+        "episodes starting in decisions 100–300"
+    );
+    let want: Vec<f64> = (0..8).map(|k| -37.0 + k as f64).collect();
+    check_estimate(
+        "dqn/ground",
+        "early_return",
+        &agent(&w, "dqn/ground")["early_return"],
+        &want,
+    );
+}
+
+#[test]
+fn windows_inside_the_warm_up_are_flagged_and_block_the_verdict() {
+    let dir = |name: &str| fixture(&format!("report-verdict/{name}"));
+    let (lpsa, dqn) = (dir("lpsa"), dir("dqn"));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("inside");
+    // Decisions 0–100: both warm-up episodes of every seed, nothing after it.
+    let (_, _) = report_ok(&[
+        lpsa.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--early-decisions",
+        "0..100",
+        "--sesoi",
+        "2",
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["window"]["kind"], "decisions");
+    let w = &agent(&summary, "dqn/ground")["window"];
+    assert_eq!(
+        (
+            w["inside_warmup"].as_bool(),
+            w["episodes_in_warmup"].as_u64()
+        ),
+        (Some(true), Some(16))
+    );
+    let v = &summary["comparisons"][0]["verdict"];
+    // Equal by construction: the warm-up returns are the same, d = 0 for every seed.
+    assert_eq!(v["word"], "equivalent");
+    assert_eq!(
+        v["shaping_verdict"],
+        "no verdict: the window lies inside the warm-up"
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("⚠ inside the warm-up (all 16 episodes start before decision 100)"),
+        "{md}"
+    );
+    // An episode window of 3: 2 of each seed's 3 episodes start inside the warm-up.
+    report_ok(&[
+        lpsa.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--early",
+        "3",
+    ]);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("Early return (first 3 episodes)")
+            && md.contains("⚠ 16 of 24 episodes start inside the warm-up (before decision 100)"),
+        "{md}"
+    );
+    // Bad windows are refused, saying what to give.
+    let o = rlrt(&[
+        "report",
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--early-decisions",
+        "500..100",
+    ]);
+    let (_, err) = text(&o);
+    assert!(
+        !o.status.success() && err.contains("A must be below B"),
+        "{err}"
+    );
+    let o = rlrt(&[
+        "report",
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--sesoi=-1",
+    ]);
+    assert_user_error(&o, &["--sesoi -1", "positive"]);
+}
+
+#[test]
+fn no_shaping_verdict_where_b_did_not_learn_and_seed_from_shares_streams() {
+    let flat = fixture("report-verdict/flat");
+    let dqn = fixture("report-verdict/dqn");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("flat");
+    let (stdout, _) = report_ok(&[flat.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(names(&summary), ["flat/lpsa", "flat/dqn"]);
+    // flat/dqn: warm-up mean −79.5 + k, after it the same: 0 for every seed, not above 0.
+    let l = &agent(&summary, "flat/dqn")["learning"];
+    assert_eq!(nums(&l["per_repetition"]), vec![0.0; 8]);
+    assert_eq!(l["learned"], "no");
+    let c = comparison(&summary, "flat/lpsa", "flat/dqn");
+    // d = 5 for every seed: p = 2/256, better — but B did not learn.
+    assert_eq!(num(&c["verdict"]["p_value"]), 2.0 / 256.0);
+    assert_eq!(c["verdict"]["word"], "better");
+    assert_eq!(
+        c["verdict"]["shaping_verdict"],
+        "no verdict: B did not learn"
+    );
+    assert_eq!(c["streams"]["shared"], true);
+    assert!(
+        c["streams"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("`dqn` draws `lpsa`'s streams (seed_from)"),
+        "{}",
+        c["streams"]
+    );
+    assert!(
+        stdout.contains("shaping verdict: no verdict: B did not learn"),
+        "{stdout}"
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| **better** | no | no verdict: B did not learn |"),
+        "{md}"
+    );
+
+    // --baseline: every other agent against dqn/ground (two comparisons, one Holm family of
+    // two); flat's stages and dqn's run do not share streams (the runs differ).
+    report_ok(&[
+        flat.to_str().unwrap(),
+        dqn.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--baseline",
+        "dqn/ground",
+    ]);
+    let summary = read_json(&out.join("summary.json"));
+    let pairs: Vec<(String, String)> = summary["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["a"].as_str().unwrap().into(),
+                c["b"].as_str().unwrap().into(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        pairs,
+        [
+            ("flat/lpsa".to_string(), "dqn/ground".to_string()),
+            ("flat/dqn".to_string(), "dqn/ground".to_string())
+        ]
+    );
+    let c = &summary["comparisons"][0];
+    assert_eq!(c["verdict"]["family"], 2);
+    assert_eq!(c["streams"]["shared"], false);
+    assert!(
+        c["streams"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("the runs differ outside the compared stages"),
+        "{}",
+        c["streams"]
+    );
+    assert!(c["verdict"]["notes"]
+        .to_string()
+        .contains("do not share random streams"));
+    let o = rlrt(&[
+        "report",
+        flat.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--baseline",
+        "nope/x",
+    ]);
+    assert_user_error(
+        &o,
+        &["--baseline nope/x: no such agent", "flat/lpsa, flat/dqn"],
     );
 }
