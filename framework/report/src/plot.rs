@@ -210,6 +210,8 @@ pub fn line_chart(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| err(&e))?;
+    // Warm-up ends already labelled (several agents often share one).
+    let mut labelled: Vec<f64> = Vec::new();
     for s in series {
         let color = s.color;
         let b = s.band;
@@ -271,13 +273,17 @@ pub fn line_chart(
                     .map_err(|e| err(&e))?;
                 y += dash;
             }
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    "warm-up ends".to_string(),
-                    (w, y1 - (y1 - y0) * 0.02),
-                    ("sans-serif", 13).into_font().color(&color),
-                )))
-                .map_err(|e| err(&e))?;
+            // Labelled near the bottom, clear of the legend in the upper left.
+            if !labelled.contains(&w) {
+                labelled.push(w);
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        " warm-up ends".to_string(),
+                        (w, y0 + (y1 - y0) * 0.06),
+                        ("sans-serif", 13).into_font().color(&color),
+                    )))
+                    .map_err(|e| err(&e))?;
+            }
         }
     }
     chart
