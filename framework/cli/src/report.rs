@@ -36,8 +36,10 @@ pub struct ReportArgs {
     /// Moving-average window of the training curves, in episodes.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     smooth: u64,
-    /// Bootstrap resamples per confidence interval; also the most rearrangements a permutation
-    /// test enumerates exactly (beyond that it draws this many at random).
+    /// Bootstrap resamples per confidence interval; also the most label splits an unpaired
+    /// permutation test enumerates exactly (beyond that it draws this many at random). Paired
+    /// sign-flip tests are exact up to 20 pairs (2²⁰ sign vectors) or this many, whichever is
+    /// more.
     #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..))]
     bootstrap: u64,
     /// Seed of the bootstrap and of the random permutations (the same inputs and seed give the

@@ -52,7 +52,7 @@ pub struct Options {
     /// Moving-average window of the training curves, episodes (≥ 1).
     pub smooth: usize,
     /// Bootstrap resamples per interval (and the most rearrangements a permutation test
-    /// enumerates exactly).
+    /// enumerates exactly; sign flips up to [`permutation::EXACT_SIGN_FLIPS`] at least).
     pub bootstrap: usize,
     /// Seed of the bootstrap and of Monte Carlo permutation tests.
     pub seed: u64,

@@ -72,6 +72,12 @@ fn bounds(series: &[Series<'_>]) -> (f64, f64, f64, f64) {
         x = (0.0, 1.0);
         y = (0.0, 1.0);
     }
+    // A warm-up that ends after the curve does is still shown (the run ended inside it).
+    for w in series.iter().filter_map(|s| s.band.warmup_end) {
+        if w.is_finite() {
+            x = (x.0.min(w), x.1.max(w));
+        }
+    }
     if x.1 <= x.0 {
         x.1 = x.0 + 1.0;
     }

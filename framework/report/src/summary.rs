@@ -1,7 +1,7 @@
-//! The numbers of a report, per agent: repetitions, seeds, episodes, early, final and
-//! area-under-curve returns with 95 % bootstrap intervals over repetitions, training throughput
-//! and shaping diagnostics; every pair of agents compared; rendered as `summary.json` and
-//! `summary.md`.
+//! The numbers of a report, per agent: repetitions, seeds, episodes, early (window), final and
+//! area-under-curve returns with 95 % bootstrap intervals over repetitions, the window and the
+//! learning check, training throughput and shaping diagnostics; every comparison with its
+//! verdict; rendered as `summary.json` and `summary.md`.
 
 use crate::agents::Agent;
 use crate::compare::{Comparison, Difference};

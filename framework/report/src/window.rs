@@ -51,7 +51,7 @@ pub fn grouped(n: u64) -> String {
     let digits = n.to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i) % 3 == 0 {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
             out.push(' ');
         }
         out.push(c);
@@ -265,7 +265,10 @@ mod tests {
         let w = agent_window(&[r.clone(), r.clone()], abs);
         assert!(w.inside_warmup && w.episodes_in_warmup == 6, "{w:?}");
         assert!(w.flag().unwrap().contains("inside the warm-up"), "{w:?}");
-        let w = agent_window(&[r.clone()], WindowSpec::Decisions { from: 200, to: 400 });
+        let w = agent_window(
+            std::slice::from_ref(&r),
+            WindowSpec::Decisions { from: 200, to: 400 },
+        );
         assert_eq!((w.episodes_in_warmup, w.inside_warmup), (1, false));
         assert_eq!(
             w.flag().unwrap(),
