@@ -355,6 +355,37 @@ mod tests {
     }
 
     #[test]
+    fn drops_and_warm_up_ends_are_drawn_in_the_agents_colour() {
+        // Three repetitions, one of which stops after the second point; the warm-up ends at 4,
+        // after the last point (the x axis widens to show it).
+        let mut b = Band::new(crate::curves::BandKind::Ci95, 3);
+        b.push(1.0, &[1.0, 2.0, 3.0]);
+        b.push(2.0, &[2.0, 3.0, 4.0]);
+        b.push(3.0, &[3.0, 4.0]);
+        b.warmup_end = Some(4.0);
+        assert_eq!(b.drops(), vec![(2, 2)]);
+        let series = [Series {
+            label: "a".into(),
+            band: &b,
+            color: agent_color(2),
+        }];
+        assert_eq!(bounds(&series).1, 4.0);
+        let d = std::env::temp_dir().join(format!("rlrt-plot-drops-{}.png", std::process::id()));
+        line_chart(
+            &d,
+            "t",
+            &subtitle(&series, None),
+            "episode",
+            "y",
+            &series,
+            true,
+        )
+        .unwrap();
+        assert!(std::fs::metadata(&d).unwrap().len() > 1000);
+        std::fs::remove_file(&d).unwrap();
+    }
+
+    #[test]
     fn non_finite_points_are_not_drawn() {
         let mut b = Band::new(crate::curves::BandKind::Sd, 2);
         b.push(1.0, &[1.0, 3.0]);
