@@ -59,6 +59,10 @@ pub struct RunArgs {
     /// is task p × repetitions + k): what each Slurm array task runs.
     #[arg(long, value_name = "K", requires = "resume", conflicts_with_all = ["slurm", "jobs"])]
     task: Option<usize>,
+    /// With --resume: continue from a checkpoint whose `runner.json` carries no checksum (the
+    /// older, unsealed form), unverified. Without it such a checkpoint is refused.
+    #[arg(long, requires = "resume")]
+    accept_unverified: bool,
     #[command(flatten)]
     slurm: SlurmArgs,
 }
@@ -309,7 +313,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     install_ctrl_c(stop);
 
     if let (Some(dir), Some(k)) = (&args.resume, args.task) {
-        return run_array_task(dir, k, args.fresh, stop);
+        return run_array_task(dir, k, args.fresh, args.accept_unverified, stop);
     }
     let run = match &args.resume {
         Some(dir) => open_run(dir)?,
@@ -324,7 +328,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     if args.slurm.slurm {
         return submit(&run, &args.slurm, args.resume.is_some(), args.fresh);
     }
-    run_here(&run, args.jobs, args.fresh, stop)
+    run_here(&run, args.jobs, args.fresh, args.accept_unverified, stop)
 }
 
 /// The artifact cache of a run (`--fresh`: one that only stores).
@@ -362,6 +366,7 @@ fn run_here(
     run: &OpenRun,
     jobs: Option<usize>,
     fresh: bool,
+    accept_unverified: bool,
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let dir = &run.plan.dir;
@@ -433,6 +438,7 @@ fn run_here(
                     stop,
                     events: &bars,
                     cache: Some(&cache),
+                    accept_unverified,
                 };
                 let r = crate::task::run(
                     task,
@@ -489,6 +495,7 @@ fn run_array_task(
     dir: &Path,
     k: usize,
     fresh: bool,
+    accept_unverified: bool,
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let run = open_run(dir)?;
@@ -514,6 +521,7 @@ fn run_array_task(
         stop,
         events: &bars,
         cache: Some(&cache),
+        accept_unverified,
     };
     let statuses = crate::task::run(
         task,

@@ -78,31 +78,32 @@ pub(super) fn save(stage_dir: &Path, agent: &dyn Agent, at: &Progressed) -> Resu
 /// Restores the stage in `stage_dir` to its checkpoint: finds a complete one (recovering an
 /// interrupted rotation), verifies it, and cuts every table back to the rows it recorded. With no
 /// checkpoint, the tables of an earlier attempt are emptied and `None` is returned. The agent's
-/// own state is then loaded from [`dir`]`/agent` by the caller.
-pub(super) fn restore(stage_dir: &Path) -> Result<Option<Progressed>> {
+/// own state is then loaded from [`dir`]`/agent` by the caller. A checkpoint without the seal
+/// (the older form of `runner.json`) is refused unless `accept_unverified`.
+pub(super) fn restore(stage_dir: &Path, accept_unverified: bool) -> Result<Option<Progressed>> {
     let ckpt = dir(stage_dir);
     if !ckpt.exists() {
-        recover_rotation(&ckpt)?;
+        recover_rotation(&ckpt, accept_unverified)?;
     }
     if !ckpt.exists() {
         let empty = table_rows(stage_dir)?.into_keys().map(|k| (k, 0)).collect();
         truncate_tables(stage_dir, &empty)?;
         return Ok(None);
     }
-    let at = verify(&ckpt)?;
+    let at = verify(&ckpt, accept_unverified)?;
     truncate_tables(stage_dir, &at.tables)?;
     Ok(Some(at))
 }
 
 /// After a kill inside [`save`]'s rotation, `checkpoint/` is gone and `checkpoint.tmp/` (newer)
 /// or `checkpoint.old/` holds a complete checkpoint: the first that verifies becomes `checkpoint/`.
-fn recover_rotation(ckpt: &Path) -> Result<()> {
+fn recover_rotation(ckpt: &Path, accept_unverified: bool) -> Result<()> {
     let mut failures = Vec::new();
     for candidate in [ckpt.with_extension("tmp"), ckpt.with_extension("old")] {
         if !candidate.exists() {
             continue;
         }
-        match verify(&candidate) {
+        match verify(&candidate, accept_unverified) {
             Ok(_) => {
                 tracing::warn!(
                     "{} is missing: continuing from {} (a checkpoint rotation was interrupted)",
@@ -125,7 +126,8 @@ fn recover_rotation(ckpt: &Path) -> Result<()> {
 }
 
 /// Reads a checkpoint's `runner.json` and checks it and every agent file against their checksums.
-fn verify(ckpt: &Path) -> Result<Progressed> {
+/// A `runner.json` without its seal is refused unless `accept_unverified`.
+fn verify(ckpt: &Path, accept_unverified: bool) -> Result<Progressed> {
     let path = ckpt.join("runner.json");
     let restart = format!(
         "remove {} to restart the stage from episode 0",
@@ -153,9 +155,13 @@ fn verify(ckpt: &Path) -> Result<Progressed> {
         }
         // A checkpoint written before runner.json was sealed: its counters, unverified.
         Err(_) => match serde_json::from_slice::<Progressed>(&bytes) {
+            Ok(_) if !accept_unverified => bail!(
+                "{} carries no checksum (the older, unsealed form, or rewritten by hand): its counters and the agent's files cannot be verified, and resuming from wrong counters duplicates or loses episodes. Resume with `rlrt run --resume RUN_DIR --accept-unverified` to trust it anyway, or {restart}",
+                path.display()
+            ),
             Ok(at) => {
                 tracing::warn!(
-                    "{} carries no checksums: resuming unverified",
+                    "{} carries no checksum: resuming unverified, as --accept-unverified asked",
                     path.display()
                 );
                 at

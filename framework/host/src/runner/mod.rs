@@ -55,6 +55,9 @@ pub struct RunOptions<'a> {
     pub events: &'a dyn Events,
     /// The artifact cache (with `--fresh`, one that only stores).
     pub cache: Option<&'a Cache>,
+    /// Resume from a checkpoint whose `runner.json` carries no checksum (the older, unsealed
+    /// form) instead of refusing it (`rlrt run --resume --accept-unverified`).
+    pub accept_unverified: bool,
 }
 
 /// Why a stage stopped (`status.json`).

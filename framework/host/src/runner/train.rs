@@ -23,7 +23,7 @@ pub(super) fn train(
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
     let dir = ctx.stage_dir;
-    let resumed = checkpoint::restore(dir)?;
+    let resumed = checkpoint::restore(dir, opts.accept_unverified)?;
     let mut pipeline = Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?;
     let mut agent = build_agent(t, &pipeline, ctx)?;
     let mut shaper = match &t.shaper {
