@@ -183,7 +183,7 @@ fn figure4_dry_run_prints_the_script_and_creates_nothing() {
         &format!("#SBATCH --output={}/slurm/logs/%A_%a.log\n", out.display()),
         "#    24  rep-24  (24)\n",
         &format!(
-            "run --resume {} --task \"$SLURM_ARRAY_TASK_ID\"\n",
+            "run --resume '{}' --task \"$SLURM_ARRAY_TASK_ID\"\n",
             out.display()
         ),
     ] {
@@ -607,4 +607,234 @@ fn bad_sweeps_a_missing_sbatch_and_status_of_a_non_run_are_errors_with_the_fix()
         ],
     );
     assert!(dir.join("run.ron").exists() && dir.join("slurm/submit-1.sbatch").exists());
+}
+
+/// A stand-in `sbatch` in `place/bin`: it checks that the script parses (`bash -n`), runs it as
+/// array task 0 (`SLURM_ARRAY_TASK_ID=0`), as Slurm would, appending everything it printed and
+/// its exit status to `place/standin.log`, and prints a job id.
+fn standin_sbatch(place: &Place) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let bin = place.path("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let sbatch = bin.join("sbatch");
+    std::fs::write(
+        &sbatch,
+        r#"#!/bin/bash
+script="${!#}"
+bash -n "$script" >>"$STANDIN_LOG" 2>&1 || { echo "stand-in sbatch: $script does not parse" >&2; exit 1; }
+SLURM_ARRAY_JOB_ID=4242 SLURM_ARRAY_TASK_ID=0 bash "$script" >>"$STANDIN_LOG" 2>&1
+echo "exit=$?" >>"$STANDIN_LOG"
+echo 4242
+"#,
+    )
+    .unwrap();
+    std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bin
+}
+
+/// `rlrt ARGS` in `place` with the stand-in `sbatch` first on PATH.
+fn rlrt_standin(place: &Place, args: &[&str]) -> std::process::Output {
+    let bin = standin_sbatch(place);
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    Command::new(env!("CARGO_BIN_EXE_rlrt"))
+        .args(args)
+        .current_dir(place.tmp.path())
+        .env("PATH", path)
+        .env("RLRT_CACHE", place.cache())
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .env("STANDIN_LOG", place.path("standin.log"))
+        .output()
+        .unwrap()
+}
+
+/// Every file under `dir` whose name starts with `PWNED`: what an injected `touch PWNED-…`
+/// (run in `dir`, where the stand-in runs the script) would have made.
+fn pwned(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if e.file_name().to_string_lossy().starts_with("PWNED") {
+            found.push(p.clone());
+        }
+        if e.file_type().unwrap().is_dir() {
+            found.extend(pwned(&p));
+        }
+    }
+    found
+}
+
+#[test]
+fn a_newline_in_any_slurm_value_is_refused_before_anything_is_written_or_run() {
+    let s = scenario("cartpole-random.ron");
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &["--partition", "debug\ntouch PWNED-partition"],
+            &["--partition \"debug\\ntouch PWNED-partition\"", "control character '\\n'"],
+        ),
+        (
+            &["--mem", "1G\ntouch PWNED-mem"],
+            &["--mem \"1G\\ntouch PWNED-mem\"", "control character"],
+        ),
+        (
+            &["--time", "10\ntouch PWNED-time"],
+            &["--time \"10\\ntouch PWNED-time\"", "control character"],
+        ),
+        (
+            &["--sbatch-arg=--account=x\ntouch PWNED-arg"],
+            &["--sbatch-arg \"--account=x\\ntouch PWNED-arg\"", "control character"],
+        ),
+        (
+            &["--sweep", "stages.train.name=\"a\ntouch PWNED-sweep\""],
+            &["--sweep", "PWNED-sweep", "control character '\\n'"],
+        ),
+        (&[], &["--out", "\\ntouch PWNED-out", "control character", "choose a folder name"]),
+    ];
+    for (extra, needles) in cases {
+        let place = Place::new();
+        let out = if extra.is_empty() {
+            "run\ntouch PWNED-out".to_string()
+        } else {
+            "run".to_string()
+        };
+        let mut args = vec!["run", s.as_str(), "--slurm", "--out", out.as_str()];
+        args.extend_from_slice(extra);
+        let o = rlrt_standin(&place, &args);
+        assert_user_error(&o, needles);
+        assert_eq!(pwned(place.tmp.path()), Vec::<PathBuf>::new(), "{extra:?}");
+        assert!(
+            !place.path("standin.log").exists(),
+            "{extra:?}: sbatch was called"
+        );
+        assert!(
+            !place.path(&out).exists(),
+            "{extra:?}: the run directory was created"
+        );
+    }
+}
+
+#[test]
+fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_grammar() {
+    let s = scenario("cartpole-random.ron");
+    let cases: [(&[&str], &[&str]); 9] = [
+        (
+            &["--partition", "debug;touch PWNED"],
+            &["--partition \"debug;touch PWNED\" is not a partition name", "sinfo"],
+        ),
+        (
+            &["--partition", "de'bug"],
+            &["--partition \"de'bug\" is not a partition name"],
+        ),
+        (
+            &["--mem", "$(touch PWNED)"],
+            &["--mem \"$(touch PWNED)\" is not a Slurm memory size", "e.g. --mem 4G"],
+        ),
+        (
+            &["--mem", "4GB"],
+            &["--mem \"4GB\" is not a Slurm memory size"],
+        ),
+        (
+            &["--time", "`touch PWNED`"],
+            &["--time \"`touch PWNED`\" is not a Slurm time limit", "HH:MM:SS", "UNLIMITED"],
+        ),
+        (
+            &["--time", "4h"],
+            &["--time \"4h\" is not a Slurm time limit"],
+        ),
+        (
+            &["--sbatch-arg=--account=\"x\""],
+            &["--sbatch-arg \"--account=\\\"x\\\"\"", "the value holds '\"'", "one long option per --sbatch-arg"],
+        ),
+        (
+            &["--sbatch-arg=--account=p --wrap=touch"],
+            &["the value holds ' '"],
+        ),
+        (
+            &["--sbatch-arg=--array=0-99"],
+            &["rlrt writes `--array` itself"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let place = Place::new();
+        let mut args = vec!["run", s.as_str(), "--slurm", "--out", "run"];
+        args.extend_from_slice(extra);
+        let o = rlrt_standin(&place, &args);
+        assert_user_error(&o, needles);
+        assert!(!place.path("standin.log").exists(), "{extra:?}: sbatch was called");
+        assert!(!place.path("run").exists(), "{extra:?}: the run directory was created");
+    }
+    let place = Place::new();
+    let o = rlrt_standin(&place, &["run", &s, "--slurm", "--cpus-per-task", "0"]);
+    assert_user_error(&o, &["--cpus-per-task 0", "at least one CPU"]);
+}
+
+#[test]
+fn metacharacters_in_the_run_directory_and_a_sweep_value_are_quoted_and_never_run() {
+    let place = Place::new();
+    let s = scenario("cartpole-random.ron");
+    let out = place.path("r a;touch PWNED-1;$(touch PWNED-2)`touch PWNED-3`'q\"&&touch PWNED-4");
+    let stage = "t;touch PWNED-5;$(touch PWNED-6)`touch PWNED-7`'";
+    let sweep = format!("stages.train.name=\"{stage}\"");
+    let o = rlrt_standin(
+        &place,
+        &[
+            "run",
+            &s,
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "stages.train.budget=Episodes(3)",
+            "--sweep",
+            &sweep,
+            "--slurm",
+            "--partition",
+            "debug",
+            "--mem",
+            "1G",
+            "--time",
+            "0-00:10",
+            "--sbatch-arg=--account=proj42",
+        ],
+    );
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("submitted Slurm job 4242"), "{stdout}");
+    let log = std::fs::read_to_string(place.path("standin.log")).unwrap();
+    assert!(log.ends_with("exit=0\n"), "the array task failed:\n{log}");
+    assert_eq!(pwned(place.tmp.path()), Vec::<PathBuf>::new(), "{log}");
+    // The array task read the quoted run directory exactly and ran the point's stage.
+    let point = out.join(format!("name=\"{stage}\""));
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(point.join(stage).join("status.json")).unwrap())
+            .unwrap();
+    assert_eq!(status["completed"], true, "{status}");
+    let script = std::fs::read_to_string(out.join("slurm/submit-1.sbatch")).unwrap();
+    let quoted = format!("'{}'", out.display().to_string().replace('\'', r"'\''"));
+    assert!(
+        script.contains(&format!(" run --resume {quoted} --task ")),
+        "{script}"
+    );
+}
+
+#[test]
+fn a_run_directory_full_of_metacharacters_reaches_real_slurm_literally() {
+    if !have_slurm("a_run_directory_full_of_metacharacters_reaches_real_slurm_literally") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let place = Place::new();
+    let s = scenario("cartpole-random.ron");
+    let out = place.path("r a;touch PWNED-1;$(touch PWNED-2)`touch PWNED-3`'q\"#x");
+    let out_s = out.to_str().unwrap();
+    let stdout = ok(
+        &place,
+        &run_args(&s, out_s, &["--set", "stages.train.budget=Episodes(3)", "--slurm"]),
+    );
+    let job = job_id(&stdout);
+    wait_for_job(&job);
+    // sbatch read --chdir and --output literally: the log is where the quoted line says.
+    let log = std::fs::read_to_string(out.join(format!("slurm/logs/{job}_0.log"))).unwrap();
+    assert!(log.contains("stage `train`"), "{log}");
+    let status = ok(&place, &["status", out_s]);
+    assert!(status.contains("1 task(s): 1 done"), "{status}");
+    assert_eq!(pwned(place.tmp.path()), Vec::<PathBuf>::new());
 }

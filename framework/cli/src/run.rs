@@ -221,6 +221,13 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
     };
     let base = configure(&args.sets)?;
     let name = base.scenario.display_name(path);
+    if let Some(out) = &args.out {
+        slurm::refuse_control(
+            "--out",
+            &out.to_string_lossy(),
+            "choose a folder name without control characters",
+        )?;
+    }
     let dir = args
         .out
         .clone()
@@ -314,6 +321,10 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
 
     if let (Some(dir), Some(k)) = (&args.resume, args.task) {
         return run_array_task(dir, k, args.fresh, args.accept_unverified, stop);
+    }
+    // Before anything is created: every value the Slurm script would hold.
+    if args.slurm.slurm {
+        args.slurm.validate()?;
     }
     let run = match &args.resume {
         Some(dir) => open_run(dir)?,
@@ -658,7 +669,7 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<
         time,
         fresh,
     };
-    let text = slurm::script(&input);
+    let text = slurm::script(&input)?;
     if args.dry_run {
         eprintln!(
             "dry run: nothing was created or submitted; without --dry-run, rlrt creates {} and submits this script",

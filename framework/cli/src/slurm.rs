@@ -88,16 +88,190 @@ pub struct ScriptInput<'a> {
     pub fresh: bool,
 }
 
-/// `path` quoted for a POSIX shell.
-fn quote(path: &Path) -> String {
+/// `path` as one `#SBATCH` option value: as it is when it holds only characters that need no
+/// quoting, else in single quotes (sbatch reads `#SBATCH` lines with shell-like quoting).
+fn sbatch_value(path: &Path) -> String {
     let s = path.display().to_string();
-    if s.chars()
-        .all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c))
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c))
     {
         s
     } else {
-        format!("'{}'", s.replace('\'', r"'\''"))
+        shell_quote(&s)
     }
+}
+
+/// `s` in single quotes for a POSIX shell, each `'` in it written `'\''`: nothing inside is
+/// expanded or split.
+pub fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+/// Refuses a value that holds a control character (a newline would end the script line it is
+/// written into and start another): `what` names the option or the source of the value.
+pub fn refuse_control(what: &str, value: &str, fix: &str) -> Result<()> {
+    if let Some(c) = value.chars().find(|c| c.is_control()) {
+        bail!(
+            "{what} {value:?} holds the control character {:?} (U+{:04X}); rlrt refuses control characters in what it writes into run directories, logs and Slurm scripts (in a script, a newline would start a command of its own): {fix}",
+            c,
+            c as u32
+        )
+    }
+    Ok(())
+}
+
+/// A path that goes into the script: valid UTF-8 and free of control characters.
+pub fn check_path(what: &str, path: &Path, fix: &str) -> Result<()> {
+    let Some(s) = path.to_str() else {
+        bail!(
+            "{what} {:?} is not valid UTF-8, so it cannot be written into the Slurm script exactly: {fix}",
+            path.display().to_string()
+        )
+    };
+    refuse_control(what, s, fix)
+}
+
+/// Slurm's time limit grammar: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS`, or
+/// `UNLIMITED` / `INFINITE`; every field a number.
+pub fn is_slurm_time(v: &str) -> bool {
+    if v.eq_ignore_ascii_case("UNLIMITED") || v.eq_ignore_ascii_case("INFINITE") {
+        return true;
+    }
+    let number = |f: &str| !f.is_empty() && f.len() <= 9 && f.bytes().all(|b| b.is_ascii_digit());
+    let (days, rest) = match v.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, v),
+    };
+    if days.is_some_and(|d| !number(d)) {
+        return false;
+    }
+    let fields: Vec<&str> = rest.split(':').collect();
+    if !fields.iter().all(|f| number(f)) {
+        return false;
+    }
+    // With days: D-HH, D-HH:MM, D-HH:MM:SS; without: MM, MM:SS, HH:MM:SS.
+    (1..=3).contains(&fields.len())
+}
+
+/// Slurm's memory grammar for `--mem`: a whole number with an optional unit `K`, `M`, `G` or `T`
+/// (megabytes without one).
+pub fn is_slurm_mem(v: &str) -> bool {
+    let digits = v.strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']).unwrap_or(v);
+    !digits.is_empty() && digits.len() <= 15 && digits.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// A partition name (or a comma-separated list of them): letters, digits, `_`, `-`, `.`.
+pub fn is_partition(v: &str) -> bool {
+    v.split(',').all(|p| {
+        !p.is_empty()
+            && p.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b))
+    })
+}
+
+/// The `#SBATCH` options rlrt writes itself, which an `--sbatch-arg` may not replace.
+const OWN_OPTIONS: [&str; 3] = ["--array", "--chdir", "--output"];
+
+/// Checks one `--sbatch-arg`: a single `--flag` or `--flag=value` token, the flag made of
+/// letters, digits and `-`, the value of characters that neither sbatch nor a shell reads as
+/// anything but themselves.
+pub fn check_sbatch_arg(a: &str) -> Result<()> {
+    let fix = "give one long option per --sbatch-arg, as `--sbatch-arg=--account=proj42` (no spaces, quotes, `$`, `;`, backticks or `#`)";
+    refuse_control("--sbatch-arg", a, fix)?;
+    let (flag, value) = match a.split_once('=') {
+        Some((f, v)) => (f, Some(v)),
+        None => (a, None),
+    };
+    let name = flag.strip_prefix("--").unwrap_or("");
+    let flag_ok = !name.is_empty()
+        && !name.starts_with('-')
+        && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-');
+    if !flag_ok {
+        bail!("--sbatch-arg {a:?}: `{flag}` is not a long sbatch option (`--name`); {fix}")
+    }
+    if let Some(v) = value {
+        if let Some(c) = v
+            .chars()
+            .find(|c| !(c.is_ascii_alphanumeric() || "_.,:=@%+/-[]&|!*^~()".contains(*c)))
+        {
+            bail!("--sbatch-arg {a:?}: the value holds {c:?}, which sbatch or the shell would read as more than a character; {fix}")
+        }
+        if v.is_empty() {
+            bail!("--sbatch-arg {a:?}: the value after `=` is empty; {fix}")
+        }
+    }
+    if OWN_OPTIONS.contains(&flag) {
+        bail!(
+            "--sbatch-arg {a:?}: rlrt writes `{flag}` itself (the array task ids, the start folder and the logs depend on it); leave it out"
+        )
+    }
+    Ok(())
+}
+
+impl SlurmArgs {
+    /// Checks every value the user gave for the script against Slurm's grammar (and refuses
+    /// control characters), so nothing of them is ever read as a command.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(p) = &self.partition {
+            refuse_control("--partition", p, "give the partition's name, e.g. --partition debug")?;
+            if !is_partition(p) {
+                bail!("--partition {p:?} is not a partition name: letters, digits, `_`, `-` and `.` (several joined by `,`), e.g. --partition debug (`sinfo -s` lists them)")
+            }
+        }
+        if let Some(t) = &self.time {
+            let fix = "give minutes (`30`), `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS` or `UNLIMITED`, e.g. --time 4:00:00";
+            refuse_control("--time", t, fix)?;
+            if !is_slurm_time(t) {
+                bail!("--time {t:?} is not a Slurm time limit: {fix}")
+            }
+        }
+        if let Some(m) = &self.mem {
+            let fix = "give a whole number with an optional unit K, M, G or T, e.g. --mem 4G";
+            refuse_control("--mem", m, fix)?;
+            if !is_slurm_mem(m) {
+                bail!("--mem {m:?} is not a Slurm memory size: {fix}")
+            }
+        }
+        if self.cpus_per_task == Some(0) {
+            bail!("--cpus-per-task 0: a task needs at least one CPU; give a positive number, e.g. --cpus-per-task 4")
+        }
+        for a in &self.sbatch_args {
+            check_sbatch_arg(a)?;
+        }
+        Ok(())
+    }
+}
+
+/// Checks everything [`script`] writes that did not come from rlrt itself: the user's options,
+/// the scenario's name, the task labels and every path.
+fn check_input(s: &ScriptInput<'_>) -> Result<()> {
+    s.args.validate()?;
+    refuse_control(
+        "the scenario name",
+        s.name,
+        "rename the scenario (`name:` in the file, or the file itself)",
+    )?;
+    let paths = [
+        ("the run directory", s.plan.dir.as_path(), "choose another --out"),
+        ("the rlrt executable", s.exe.as_path(), "install rlrt at a plain path"),
+        ("the artifact cache (RLRT_CACHE)", s.cache.as_path(), "set RLRT_CACHE to a plain path"),
+        ("the working directory", s.cwd.as_path(), "start rlrt from another folder"),
+    ];
+    for (what, p, fix) in paths {
+        check_path(what, p, fix)?;
+    }
+    for p in &s.plugin_path {
+        check_path("the plugin folder", p, "move the plugin to a plain path")?;
+    }
+    for t in s.tasks {
+        refuse_control(
+            "the task label",
+            &t.label,
+            "sweep values may not hold control characters",
+        )?;
+    }
+    Ok(())
 }
 
 /// `0-2,5,7-9` for the given task ids.
@@ -129,8 +303,11 @@ pub fn slurm_time(seconds: f64) -> String {
     format!("{d}-{h:02}:{m:02}:00")
 }
 
-/// The batch script.
-pub fn script(s: &ScriptInput<'_>) -> String {
+/// The batch script. Every value in it is checked first ([`SlurmArgs::validate`], and no control
+/// characters anywhere); paths in `#SBATCH` lines are quoted as sbatch reads them, everything
+/// on a shell line in single quotes.
+pub fn script(s: &ScriptInput<'_>) -> Result<String> {
+    check_input(s)?;
     let dir = &s.plan.dir;
     let logs = dir.join(SLURM_DIR).join("logs");
     let mut out = String::from("#!/bin/bash\n");
@@ -148,13 +325,16 @@ pub fn script(s: &ScriptInput<'_>) -> String {
             # stages it finds completed and continues an unfinished one from its checkpoint.\n\
             # Watch them with `rlrt status RUN_DIR`; resubmit the unfinished ones with\n\
             # `rlrt run --resume RUN_DIR --slurm`.\n";
-    out += &format!("#SBATCH --job-name=rlrt-{}\n", s.name);
+    out += &format!(
+        "#SBATCH --job-name={}\n",
+        sbatch_value(Path::new(&format!("rlrt-{}", s.name)))
+    );
     out += &format!(
         "#SBATCH --array={}\n",
         array_spec(&s.tasks.iter().map(|t| t.id).collect::<Vec<_>>())
     );
-    out += &format!("#SBATCH --chdir={}\n", quote(&s.cwd));
-    out += &format!("#SBATCH --output={}\n", quote(&logs.join("%A_%a.log")));
+    out += &format!("#SBATCH --chdir={}\n", sbatch_value(&s.cwd));
+    out += &format!("#SBATCH --output={}\n", sbatch_value(&logs.join("%A_%a.log")));
     out += "#SBATCH --open-mode=append\n";
     if let Some(p) = &s.args.partition {
         out += &format!("#SBATCH --partition={p}\n");
@@ -191,20 +371,26 @@ pub fn script(s: &ScriptInput<'_>) -> String {
     }
     out += "\nset -euo pipefail\n";
     out += "export RLRT_THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n";
-    out += &format!("export RLRT_CACHE={}\n", quote(&s.cache));
+    out += &format!(
+        "export RLRT_CACHE={}\n",
+        shell_quote(&s.cache.display().to_string())
+    );
     if !s.plugin_path.is_empty() {
         let joined = std::env::join_paths(&s.plugin_path)
             .map(PathBuf::from)
             .unwrap_or_default();
-        out += &format!("export RLRT_PLUGIN_PATH={}\n", quote(&joined));
+        out += &format!(
+            "export RLRT_PLUGIN_PATH={}\n",
+            shell_quote(&joined.display().to_string())
+        );
     }
     out += &format!(
         "exec {} run --resume {} --task \"$SLURM_ARRAY_TASK_ID\"{}\n",
-        quote(&s.exe),
-        quote(dir),
+        shell_quote(&s.exe.display().to_string()),
+        shell_quote(&dir.display().to_string()),
         if s.fresh { " --fresh" } else { "" }
     );
-    out
+    Ok(out)
 }
 
 /// One `sbatch` of a run directory.
@@ -345,7 +531,47 @@ mod tests {
 
     #[test]
     fn paths_with_spaces_are_quoted() {
-        assert_eq!(quote(Path::new("/a/b-c")), "/a/b-c");
-        assert_eq!(quote(Path::new("/a b/it's")), r"'/a b/it'\''s'");
+        assert_eq!(sbatch_value(Path::new("/a/b-c")), "/a/b-c");
+        assert_eq!(sbatch_value(Path::new("/a b/it's")), r"'/a b/it'\''s'");
+        assert_eq!(shell_quote("/a/b-c"), "'/a/b-c'");
+        assert_eq!(shell_quote("$(x)`y`"), "'$(x)`y`'");
+    }
+
+    #[test]
+    fn slurm_times_memory_and_partitions_follow_slurms_grammar() {
+        for t in ["30", "30:00", "4:00:00", "1-12", "1-12:30", "1-12:30:00", "UNLIMITED", "infinite"] {
+            assert!(is_slurm_time(t), "{t}");
+        }
+        for t in ["", "1:2:3:4", "1-", "-5", "1-2:3:4:5", "4h", "1:00;x", "1:00\nx", "$(x)"] {
+            assert!(!is_slurm_time(t), "{t}");
+        }
+        for m in ["4G", "4096", "512M", "1t", "0"] {
+            assert!(is_slurm_mem(m), "{m}");
+        }
+        for m in ["", "G", "4GB", "4.5G", "4G;x", "-1"] {
+            assert!(!is_slurm_mem(m), "{m}");
+        }
+        assert!(is_partition("debug") && is_partition("gpu_a100,long-1.x"));
+        assert!(!is_partition("a b") && !is_partition("a,") && !is_partition("a'b"));
+    }
+
+    #[test]
+    fn sbatch_args_are_one_long_option_each() {
+        for a in ["--account=proj42", "--exclusive", "--gres=gpu:2", "--mail-user=a@b.c", "--nodelist=n[1-4]"] {
+            check_sbatch_arg(a).unwrap();
+        }
+        for (a, needle) in [
+            ("-A proj", "not a long sbatch option"),
+            ("--account=a b", "the value holds ' '"),
+            ("--account=$(id)", "the value holds '$'"),
+            ("--account=`id`", "the value holds '`'"),
+            ("--account=a;b", "the value holds ';'"),
+            ("--account='x'", "the value holds '\\''"),
+            ("--account=x\nid", "control character"),
+            ("--array=0-9", "rlrt writes `--array` itself"),
+        ] {
+            let e = check_sbatch_arg(a).unwrap_err().to_string();
+            assert!(e.contains(needle), "{a}: {e}");
+        }
     }
 }

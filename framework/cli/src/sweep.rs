@@ -53,6 +53,12 @@ pub fn parse_axis(arg: &str) -> Result<Axis> {
         bail!("--sweep {arg}: expected PATH=V1,V2,... (e.g. --sweep stages.ground.shaper.omega=0.0025,0.025)")
     };
     let path = path.trim();
+    if let Some(c) = arg.chars().find(|c| c.is_control()) {
+        bail!(
+            "--sweep {arg:?} holds the control character {c:?} (U+{:04X}); sweep values name folders and go into Slurm scripts, so they may not hold control characters: write the value without it (a RON string may say `\\n`)",
+            c as u32
+        )
+    }
     if path.is_empty() {
         bail!("--sweep {arg}: the PATH before `=` is empty")
     }
@@ -178,6 +184,7 @@ mod tests {
             ("a.b=1,,2", "value 2 is empty"),
             ("a.b=x/y", "may not contain `/`"),
             ("a.b=1,1", "given twice"),
+            ("a.b=\"x\ntouch y\"", "control character '\\n'"),
         ] {
             let e = parse_axis(arg).unwrap_err().to_string();
             assert!(e.contains(needle), "{arg}: {e}");
