@@ -387,3 +387,108 @@ fn check_refuses_cross_stage_references_to_missing_later_or_wrong_kind_stages() 
         assert_user_error(&o, &[message, position]);
     }
 }
+
+// Issue 27 through the real binary: lock files never followed through links (item 2), the
+// checkpoint seal (item 3), sizes nobody checked (item 6), weak errors (items 7 and 9), the
+// cache's manifest (item 4), an unusable cache (item 8) and run-directory creation races (5).
+
+/// A finished SMALL run in `dir/run` and a file beside it that must never change.
+fn run_and_victim(dir: &Path) -> (PathBuf, PathBuf) {
+    let (_d, path) = scenario_file(SMALL);
+    let run = dir.join("run");
+    run_ok(&path, &run);
+    let victim = dir.join("precious.txt");
+    std::fs::write(&victim, "precious data\n").unwrap();
+    (run, victim)
+}
+
+/// Replaces `link` (a lock file a run left behind) with a symbolic link to `target`.
+fn plant_symlink(target: &Path, link: &Path) {
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(target, link).unwrap();
+}
+
+#[test]
+fn a_planted_writer_lock_symlink_is_refused_by_status_and_its_target_is_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, victim) = run_and_victim(dir.path());
+    let lock = run.join(".writer.lock");
+    plant_symlink(&victim, &lock);
+    let o = rlrt(&["status", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("the lock file {} is a symbolic link", lock.display()),
+            &victim.display().to_string(),
+            "remove the link",
+        ],
+    );
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".writer.lock", "is a symbolic link"]);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    // A dangling link is refused too, and its target is never created.
+    let nowhere = dir.path().join("created-through-the-link");
+    plant_symlink(&nowhere, &lock);
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".writer.lock", "is a symbolic link"]);
+    assert!(!nowhere.exists(), "the lock was opened through the link");
+}
+
+#[test]
+fn a_planted_run_lock_symlink_or_hard_link_is_refused_by_resume_and_its_target_is_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, victim) = run_and_victim(dir.path());
+    let lock = run.join(".run.lock");
+    plant_symlink(&victim, &lock);
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("the lock file {} is a symbolic link", lock.display()),
+            "remove the link",
+        ],
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    std::fs::remove_file(&lock).unwrap();
+    std::fs::hard_link(&victim, &lock).unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".run.lock", "has 2 hard links", "rm "]);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    // Once the planted file is gone, the run resumes (it is complete: nothing to do).
+    std::fs::remove_file(&lock).unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
+
+#[test]
+fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    let runner = run.join("train/checkpoint/runner.json");
+    let sealed: serde_json::Value = serde_json::from_slice(&std::fs::read(&runner).unwrap()).unwrap();
+    assert!(sealed["blake3"].is_string(), "{sealed}");
+    // The older form: the counters alone, no checksum.
+    std::fs::write(&runner, serde_json::to_vec_pretty(&sealed["progress"]).unwrap()).unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("{} carries no checksum", runner.display()),
+            "--accept-unverified",
+        ],
+    );
+    assert!(
+        !run.join("train/status.json").exists(),
+        "the refused resume ran the stage"
+    );
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap(), "--accept-unverified"]);
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("resuming unverified"), "{err}");
+    let rows = csv_without_time(&run.join("train/episodes.csv"));
+    assert_eq!(rows.len(), 15, "the run continued to its 15 episodes");
+    let o = rlrt(&["run", "scenarios/cartpole-random.ron", "--accept-unverified"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+}

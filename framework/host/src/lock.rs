@@ -60,17 +60,61 @@ impl Holder {
     }
 }
 
+/// Opens (creating it when missing) the lock file at `path` with the care of
+/// [`crate::rundir::write_atomic`]: never through a symbolic link (`O_NOFOLLOW`), never
+/// truncating on open, and only a regular file with no other hard link (the lock's holder
+/// rewrites it, which must never reach another file).
 fn open(path: &Path) -> Result<File> {
+    use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    OpenOptions::new()
+    refuse_link(path)?;
+    let file = OpenOptions::new()
         .read(true)
         .write(true)
         .create(true)
         .truncate(false)
-        .open(path)
-        .with_context(|| format!("opening the lock file {}", path.display()))
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
+        .open(path);
+    let file = match file {
+        Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
+            return refuse_link(path).and(Err(e).with_context(|| {
+                format!("opening the lock file {} (a symbolic link?)", path.display())
+            }))
+        }
+        other => other.with_context(|| format!("opening the lock file {}", path.display()))?,
+    };
+    let meta = file
+        .metadata()
+        .with_context(|| format!("inspecting the lock file {}", path.display()))?;
+    anyhow::ensure!(
+        meta.file_type().is_file(),
+        "the lock file {} is not a regular file; rlrt only locks files it created: remove it (`rm {}`) and try again",
+        path.display(),
+        path.display()
+    );
+    anyhow::ensure!(
+        meta.nlink() == 1,
+        "the lock file {} has {} hard links; its holder rewrites it, which would change the other linked file too: remove it (`rm {}`) and try again",
+        path.display(),
+        meta.nlink(),
+        path.display()
+    );
+    Ok(file)
+}
+
+/// Refuses a symbolic link at `path` (dangling or not), naming its target.
+fn refuse_link(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => anyhow::bail!(
+            "the lock file {} is a symbolic link (to {}); lock files are never followed through links, so the target is left alone: remove the link (`rm {}`) and try again",
+            path.display(),
+            std::fs::read_link(path).map_or("?".into(), |t| t.display().to_string()),
+            path.display()
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// The holder recorded in an open lock file; `None` when it records none (yet).
@@ -134,7 +178,9 @@ impl Lock {
 
     /// Who holds the lock at `path` now; `None` when it is free (or the file does not exist).
     /// Probing takes the lock for an instant when it is free.
+    /// A symbolic link at `path` is an error (its target is never opened).
     pub fn holder(path: &Path) -> Result<Option<Holder>> {
+        refuse_link(path)?;
         if !path.exists() {
             return Ok(None);
         }
@@ -196,6 +242,23 @@ mod tests {
         drop(first);
         assert_eq!(Lock::holder(&path).unwrap(), None);
         assert!(Lock::try_acquire(&path).unwrap().is_ok());
+    }
+
+    #[test]
+    fn links_are_refused_and_their_targets_left_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("precious.txt");
+        std::fs::write(&target, "keep me").unwrap();
+        let link = dir.path().join("x.lock");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let e = Lock::try_acquire(&link).unwrap_err().to_string();
+        assert!(e.contains("is a symbolic link") && e.contains("precious.txt"), "{e}");
+        assert!(Lock::holder(&link).is_err());
+        let hard = dir.path().join("y.lock");
+        std::fs::hard_link(&target, &hard).unwrap();
+        let e = format!("{:#}", Lock::try_acquire(&hard).unwrap_err());
+        assert!(e.contains("2 hard links"), "{e}");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me");
     }
 
     #[test]
