@@ -492,3 +492,73 @@ fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--resume"), "{err}");
 }
+
+#[test]
+fn thread_counts_repetitions_and_sweeps_beyond_their_caps_are_refused_at_once() {
+    let (_d, path) = scenario_file(SMALL);
+    let p = path.to_str().unwrap();
+    let o = rlrt_with_plugin_path(
+        &plugin_dir().display().to_string(),
+        &["check", p],
+        &[("RLRT_THREADS", Path::new("100000"))],
+    );
+    assert_user_error(&o, &["RLRT_THREADS=\"100000\"", "at most", "per core"]);
+    let started = std::time::Instant::now();
+    let max = u64::MAX.to_string();
+    for reps in ["1000000000", max.as_str()] {
+        let o = rlrt(&["run", p, "--reps", reps, "--out", "/nonexistent/never"]);
+        assert_user_error(&o, &[&format!("--reps {reps}"), "at most 100000 repetitions"]);
+        let o = rlrt(&["check", p, "--reps", reps]);
+        assert_user_error(&o, &[&format!("--reps {reps}"), "at most 100000"]);
+    }
+    let values: Vec<String> = (1..=1000).map(|i| format!("Episodes({i})")).collect();
+    let axis = format!("stages.train.budget={}", values.join(","));
+    let seeds: Vec<String> = (0..1000).map(|i| i.to_string()).collect();
+    let other = format!("stages.train.checkpoint_every={}", seeds[1..].join(","));
+    let o = rlrt(&["run", p, "--sweep", &axis, "--sweep", &other, "--out", "/nonexistent/never"]);
+    assert_user_error(&o, &["more than 10000 points", "1000 value(s) of stages.train.budget"]);
+    let o = rlrt(&["run", p, "--sweep", &axis, "--reps", "1000", "--out", "/nonexistent/never"]);
+    assert_user_error(&o, &["1000000 tasks", "at most 100000"]);
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(60),
+        "the refusals took {:?}",
+        started.elapsed()
+    );
+}
+
+#[test]
+fn check_of_a_proc_file_reads_at_most_the_scenario_limit() {
+    let o = rlrt(&["check", "/proc/self/pagemap"]);
+    assert_user_error(&o, &["/proc/self/pagemap", "holds more than 16777216 bytes"]);
+}
+
+const FRAMES_AND_VAE: &str = r#"
+Scenario(
+    plugins: ["carracing", "vae"],
+    env: CarRacing(actions: Paper20, variant: Paper),
+    stages: [
+        Collect(name: "frames", policy: Random, steps: 20, view: [Resize(64, 64)]),
+        Fit(name: "vae", data: "frames", model: Vae(latent: 8, batch: 8, batches: 2)),
+    ],
+)
+"#;
+
+#[test]
+fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(&FRAMES_AND_VAE.replace("latent: 8", "latent: 100000000"));
+    let out = dir.path().join("vae");
+    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &["Vae(latent: 100000000)'s layers needs at least", "is available (", "fits; lower `latent`"],
+    );
+    let (_d, path) =
+        scenario_file(&FRAMES_AND_VAE.replace("Resize(64, 64)", "Resize(100000, 100000)"));
+    let out = dir.path().join("resize");
+    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &["Resize(100000, 100000)", "needs at least", "is available (", "give Resize a smaller size"],
+    );
+}

@@ -58,9 +58,25 @@ enum Command {
 // The variable `rlrt-nn` (in this binary and in the plugins) reads for its worker-thread count.
 use rlrt_nn::threads::THREADS_ENV;
 
-/// `RLRT_THREADS`, when set, must be a positive integer: the plugins would otherwise ignore it.
+/// The most worker threads per core `RLRT_THREADS` may ask for.
+const THREADS_PER_CORE_CAP: usize = 4;
+/// `RLRT_THREADS` may always ask for this many, however few the cores.
+const THREADS_FLOOR_CAP: usize = 64;
+
+/// The largest `RLRT_THREADS` accepted on a machine with `cores` cores: 4 per core, at least 64.
+fn threads_cap(cores: usize) -> usize {
+    (THREADS_PER_CORE_CAP * cores).max(THREADS_FLOOR_CAP)
+}
+
+/// `RLRT_THREADS`, when set, must be a positive integer (the plugins would otherwise ignore it)
+/// and at most [`threads_cap`]: thousands of threads make a run crawl and stop answering signals.
 fn check_threads_env() -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     match std::env::var(THREADS_ENV) {
+        Ok(v) if v.trim().parse::<usize>().is_ok_and(|n| n > threads_cap(cores)) => anyhow::bail!(
+            "{THREADS_ENV}={v:?} asks for more worker threads than rlrt allows on this machine: at most {} ({THREADS_PER_CORE_CAP} per core on its {cores} core(s), and never fewer than {THREADS_FLOOR_CAP}); set it to the number of cores ({cores}), or unset it to use every core",
+            threads_cap(cores)
+        ),
         Ok(v) if v.trim().parse::<usize>().is_ok_and(|n| n >= 1) => Ok(()),
         Ok(v) => anyhow::bail!(
             "{THREADS_ENV}={v:?} is not a positive integer: set it to the number of worker threads (e.g. 2), or unset it to use every core"

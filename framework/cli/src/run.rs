@@ -86,6 +86,21 @@ pub struct CheckArgs {
     jobs: Option<usize>,
 }
 
+/// The most repetitions a run may have: each is a folder of its own and a task of the task list,
+/// which is made in memory before the first task runs; 100 000 repetitions of even the smallest
+/// scenario are days of computing, far past any statistical need.
+pub const MAX_REPS: u64 = 100_000;
+
+/// Refuses more than [`MAX_REPS`] repetitions, naming where the number came from.
+fn check_reps(reps: u64, given: bool) -> Result<()> {
+    anyhow::ensure!(
+        reps <= MAX_REPS,
+        "{} {reps}: rlrt runs at most {MAX_REPS} repetitions (each is a folder and a task, all listed before the first runs); give fewer, e.g. --reps 25, and split a larger study into several runs",
+        if given { "--reps" } else { "the scenario's `repetitions:`" }
+    );
+    Ok(())
+}
+
 /// The folder whose run directories give the measured speeds of a time estimate.
 const RUNS_ROOT: &str = "runs";
 
@@ -102,6 +117,7 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         anyhow::ensure!(reps >= 1, "--reps must be at least 1");
         s.scenario.repetitions = reps;
     }
+    check_reps(s.scenario.repetitions, args.reps.is_some())?;
     if args.print {
         println!("{}", s.scenario.to_ron()?);
     }
@@ -216,6 +232,7 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
             anyhow::ensure!(reps >= 1, "--reps must be at least 1");
             s.scenario.repetitions = reps;
         }
+        check_reps(s.scenario.repetitions, args.reps.is_some())?;
         s.scenario.check_seeds().map_err(anyhow::Error::msg)?;
         Ok(s)
     };
@@ -241,6 +258,13 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
             .map(|a| sweep::parse_axis(a))
             .collect::<Result<Vec<_>>>()?;
         let points = sweep::grid(&axes)?;
+        let tasks = (points.len() as u64).saturating_mul(base.scenario.repetitions);
+        anyhow::ensure!(
+            tasks <= MAX_REPS,
+            "--sweep with {} point(s) x {} repetition(s) is {tasks} tasks; rlrt runs at most {MAX_REPS} in one run directory: sweep fewer values or give fewer --reps",
+            points.len(),
+            base.scenario.repetitions
+        );
         Some(crate::plan::SweepFile { axes, points })
     };
     let points = match &sweep {

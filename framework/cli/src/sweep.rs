@@ -82,8 +82,26 @@ pub fn parse_axis(arg: &str) -> Result<Axis> {
     })
 }
 
-/// Every combination of the axes' values (the first axis varies slowest), labelled.
+/// The most points a sweep may have: each is a folder with its own `run.ron` and loaded session,
+/// all made before the first task runs (and Slurm's default `MaxArraySize` is 1001 tasks).
+pub const MAX_POINTS: usize = 10_000;
+
+/// Every combination of the axes' values (the first axis varies slowest), labelled. A grid of
+/// more than [`MAX_POINTS`] is refused before any point is made.
 pub fn grid(axes: &[Axis]) -> Result<Vec<Point>> {
+    let size = axes
+        .iter()
+        .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+        .filter(|&n| n <= MAX_POINTS);
+    if size.is_none() {
+        bail!(
+            "--sweep: the grid of {} has more than {MAX_POINTS} points (the product of the value counts); each point is a folder of its own, made before the first task runs: sweep fewer values, or split the sweep into several runs",
+            axes.iter()
+                .map(|a| format!("{} value(s) of {}", a.values.len(), a.path))
+                .collect::<Vec<_>>()
+                .join(" x ")
+        )
+    }
     for (i, a) in axes.iter().enumerate() {
         if axes[..i].iter().any(|b| b.path == a.path) {
             bail!(
@@ -189,6 +207,12 @@ mod tests {
             let e = parse_axis(arg).unwrap_err().to_string();
             assert!(e.contains(needle), "{arg}: {e}");
         }
+        let many: String = (0..101).map(|i| format!("{i},")).collect();
+        let many = parse_axis(&format!("a.b={}", many.trim_end_matches(','))).unwrap();
+        let big = [many.clone(), Axis { path: "a.c".into(), ..many.clone() }];
+        assert!(grid(&big[..1]).is_ok());
+        let e = grid(&big).unwrap_err().to_string();
+        assert!(e.contains("more than 10000 points"), "{e}");
         let twice = [parse_axis("a.b=1").unwrap(), parse_axis("a.b=2").unwrap()];
         assert!(grid(&twice)
             .unwrap_err()

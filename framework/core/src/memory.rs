@@ -117,6 +117,37 @@ pub fn ensure_fits_in(
     }
 }
 
+/// Like [`ensure_fits_in`], for an estimate that is only a lower bound of what will be reserved:
+/// refused already when it needs more than half the available memory (the other half is the
+/// margin for what the estimate leaves out), so a lower bound that only just passes can never
+/// end in an allocation abort.
+pub fn ensure_lower_bound_fits_in(
+    available: Option<&Available>,
+    what: &str,
+    bytes: u128,
+    what_fits: impl FnOnce(u64) -> String,
+) -> Result<()> {
+    match available {
+        Some(a) if bytes > (a.bytes / 2) as u128 => anyhow::bail!(
+            "{what} needs at least {} but only {} is available ({}), and an estimate that is a lower bound may claim at most half of that: {}",
+            human(bytes),
+            human(a.bytes as u128),
+            a.source,
+            what_fits(a.bytes)
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// [`ensure_lower_bound_fits_in`] against this machine's [`available`] memory.
+pub fn ensure_lower_bound_fits(
+    what: &str,
+    bytes: u128,
+    what_fits: impl FnOnce(u64) -> String,
+) -> Result<()> {
+    ensure_lower_bound_fits_in(available().as_ref(), what, bytes, what_fits)
+}
+
 /// [`ensure_fits_in`] against this machine's [`available`] memory.
 pub fn ensure_fits(what: &str, bytes: u128, what_fits: impl FnOnce(u64) -> String) -> Result<()> {
     ensure_fits_in(available().as_ref(), what, bytes, what_fits)
@@ -125,6 +156,21 @@ pub fn ensure_fits(what: &str, bytes: u128, what_fits: impl FnOnce(u64) -> Strin
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lower_bound_keeps_half_the_memory_as_its_margin() {
+        let a = Available {
+            bytes: 1000,
+            source: "test".into(),
+        };
+        assert!(ensure_lower_bound_fits_in(Some(&a), "x", 500, |_| String::new()).is_ok());
+        // 96 % of the memory: a plain check passes, the lower bound does not.
+        assert!(ensure_fits_in(Some(&a), "x", 960, |_| String::new()).is_ok());
+        let e = ensure_lower_bound_fits_in(Some(&a), "x", 960, |_| "fits".into())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at most half") && e.contains("is available (test)"), "{e}");
+    }
 
     #[test]
     fn reads_mem_available_in_bytes() {

@@ -139,7 +139,23 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
         path.display(),
         meta.len()
     );
-    let original = std::fs::read_to_string(path).map_err(read_error)?;
+    // `st_size` is not the length of every file (`/proc` files say 0, or a size they never
+    // give): read at most one byte past the limit, whatever the size says.
+    let mut bytes = Vec::new();
+    {
+        use std::io::Read;
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes))
+            .map_err(read_error)?;
+    }
+    anyhow::ensure!(
+        bytes.len() as u64 <= MAX_SCENARIO_BYTES,
+        "{} holds more than {MAX_SCENARIO_BYTES} bytes; a scenario is at most that (is it the right file?)",
+        path.display()
+    );
+    let original = String::from_utf8(bytes).map_err(|e| {
+        read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+    })?;
     let original = strip_bom(&original);
     let (text, applied) = overrides::apply_tracked(original, sets)
         .with_context(|| format!("applying --set to {}", path.display()))?;

@@ -26,7 +26,7 @@ pub fn network_bytes(spec: &QNetSpec, batch_size: usize) -> u128 {
 /// of it.
 pub fn ensure_networks_fit(spec: &QNetSpec, batch_size: usize) -> rlrt_core::Result<()> {
     let bytes = network_bytes(spec, batch_size);
-    rlrt_core::memory::ensure_fits(
+    rlrt_core::memory::ensure_lower_bound_fits(
         &format!("Dqn's networks ({spec:?}, batch_size {batch_size})"),
         bytes,
         |available| {

@@ -50,6 +50,7 @@ impl VaeAbstraction {
                 path.display()
             );
         }
+        crate::ensure_vae_fits(latent, 1)?;
         let mut vae = Vae::new(latent, 0)?;
         vae.load_tensors("", &tensors)
             .with_context(|| format!("loading {}", path.display()))?;

@@ -54,6 +54,7 @@ pub fn train(
     progress: &dyn Progress,
     mut log: Option<&mut MetricsTable>,
 ) -> Result<(Vae, Vec<VaeLoss>)> {
+    crate::ensure_vae_fits(cfg.latent, 4)?;
     let mut vae = Vae::new(cfg.latent, seed)?;
     let mut adam = Adam::new(AdamConfig {
         lr: cfg.learning_rate as f32,

@@ -23,6 +23,24 @@ use std::path::Path;
 
 pub use abstraction::VaeAbstraction;
 
+/// Refuses a VAE whose latent-sized layers alone cannot fit in memory, before any is built:
+/// `copies` of each parameter of the encoder's `fc` (1024 → 2·latent) and the decoder's `fc1`
+/// (latent → 1024) as `f32` — 1 to load a fitted model, 4 to fit one (parameters, gradients and
+/// Adam's two moments). That is a lower bound (the convolutions come on top), so it may claim at
+/// most half the memory available.
+pub fn ensure_vae_fits(latent: usize, copies: u128) -> rlrt_core::Result<()> {
+    let per_latent: u128 = 1024 * 2 + 2 + 1024;
+    let bytes = 4 * copies * (per_latent * latent as u128 + 1024);
+    rlrt_core::memory::ensure_lower_bound_fits(
+        &format!("Vae(latent: {latent})'s layers"),
+        bytes,
+        |available| {
+            let fits = ((available / 2) as u128 / (4 * copies * per_latent)).max(1);
+            format!("about `latent: {fits}` fits; lower `latent` (the paper uses 128)")
+        },
+    )
+}
+
 /// The checkpoint file `fit` writes into the stage directory.
 pub const CHECKPOINT: &str = "vae.safetensors";
 
