@@ -562,3 +562,70 @@ fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
         &["Resize(100000, 100000)", "needs at least", "is available (", "give Resize a smaller size"],
     );
 }
+
+#[test]
+fn weak_errors_a_stage_name_with_a_newline_a_label_with_one_task_alone_and_render_txt() {
+    let (_d, path) = scenario_file(&SMALL.replace("name: \"train\"", "name: \"tr\\nain\""));
+    let o = rlrt(&["check", path.to_str().unwrap()]);
+    assert_user_error(&o, &["stage name \"tr\\nain\"", "control character"]);
+    let (_d, path) = scenario_file(SMALL);
+    let o = rlrt(&["report", "runs/x", "--label", "runs/x=a\nb"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("control character"), "{err}");
+    let o = rlrt(&["run", path.to_str().unwrap(), "--task", "0"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "--task without --resume: {err}");
+    assert!(err.contains("--resume"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("a.txt");
+    let o = rlrt(&["render", path.to_str().unwrap(), "--out", gif.to_str().unwrap()]);
+    assert_user_error(&o, &["must end in `.gif`", "a.gif"]);
+    assert!(!gif.exists());
+}
+
+#[test]
+fn status_names_a_damaged_or_missing_task_json_and_a_damaged_status_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    let status = |needles: &[&str]| {
+        let o = rlrt(&["status", run.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        for n in needles {
+            assert!(out.contains(n), "status lacks `{n}`:\n{out}");
+        }
+        assert!(!out.contains("not started"), "{out}");
+    };
+    let record = run.join("task.json");
+    std::fs::write(&record, "{\"task\": 0, \"lab").unwrap();
+    status(&["failed", "task.json is damaged", "12/15 episodes", "resume to continue"]);
+    std::fs::remove_file(&record).unwrap();
+    status(&["failed", "task.json is missing", "12/15 episodes"]);
+    std::fs::write(run.join("train/status.json"), "{\"stage\": \"tr").unwrap();
+    status(&["failed", "status.json is damaged", "resume to run stage `train` again"]);
+}
+
+#[test]
+fn report_names_the_seed_when_two_runs_of_the_same_seed_are_pooled() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&path, &a);
+    run_ok(&path, &b);
+    let out = dir.path().join("report");
+    let o = rlrt(&[
+        "report",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-strip",
+    ]);
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    assert!(
+        err.contains("both ran seed 5") && err.contains("not two independent ones"),
+        "{err}"
+    );
+}

@@ -74,6 +74,14 @@ fn to_rgb(obs: &Obs) -> Result<Frame> {
 
 /// `rlrt render`.
 pub fn render(args: RenderArgs) -> Result<ExitCode> {
+    anyhow::ensure!(
+        args.out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
+        "--out {}: rlrt render writes an animated GIF, so the file must end in `.gif`, e.g. --out {}",
+        args.out.display(),
+        args.out.with_extension("gif").display()
+    );
     anyhow::ensure!(args.every >= 1, "--every must be at least 1");
     anyhow::ensure!(args.max_steps >= 1, "--max-steps must be at least 1");
     anyhow::ensure!(

@@ -103,6 +103,11 @@ fn parse_label(s: &str) -> Result<(PathBuf, String), String> {
     if dir.is_empty() || name.is_empty() {
         return Err(format!("`{s}`: both DIR and NAME must be non-empty"));
     }
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return Err(format!(
+            "{s:?}: the NAME holds the control character {c:?}; labels are lines of summary.md and names of figures: give a NAME without control characters"
+        ));
+    }
     Ok((PathBuf::from(dir), name.to_string()))
 }
 

@@ -98,6 +98,14 @@ fn completed(dir: &Path) -> bool {
         .is_some_and(|v| v["completed"] == true)
 }
 
+/// True when `path` exists but does not hold a JSON document (damaged, cut short).
+fn damaged(path: &Path) -> bool {
+    match std::fs::read(path) {
+        Ok(b) => serde_json::from_slice::<serde_json::Value>(&b).is_err(),
+        Err(e) => e.kind() != std::io::ErrorKind::NotFound,
+    }
+}
+
 /// The stage a task is at and its progress.
 fn progress(scenario: &Scenario, dir: &Path) -> (bool, String, String) {
     let n = scenario.stages.len();
@@ -143,6 +151,10 @@ pub fn views(run: &OpenRun, queue: Option<&HashMap<String, String>>) -> Result<V
             .as_ref()
             .and_then(|j| queue.and_then(|q| q.get(j)).cloned());
         let holder = Lock::holder(&task.dir.join(WRITER_LOCK))?;
+        let record_file = task.dir.join(crate::task::RECORD_FILE);
+        let stage_status = task.dir.join(&stage).join("status.json");
+        let started = task.dir.join(&stage).exists()
+            || scenario.stages.first().is_some_and(|s| s.name() != stage);
         let (state, detail) = if done {
             (State::Done, String::new())
         } else if let Some(h) = holder {
@@ -157,11 +169,40 @@ pub fn views(run: &OpenRun, queue: Option<&HashMap<String, String>>) -> Result<V
                 .map(|s| format!("Slurm: {s}; "))
                 .unwrap_or_default();
             match record.as_ref().map(|r| r.state.as_str()) {
+                _ if damaged(&stage_status) => (
+                    State::Failed,
+                    format!(
+                        "{slurm_word}{} is damaged (not the record a finished stage writes); resume to run stage `{stage}` again from its checkpoint",
+                        stage_status.display()
+                    ),
+                ),
+                None if damaged(&record_file) => (
+                    State::Failed,
+                    format!(
+                        "{slurm_word}{} is damaged, so how its last process ended is unknown; it got to {progress}: resume to continue",
+                        record_file.display()
+                    ),
+                ),
+                None if started => (
+                    State::Failed,
+                    format!(
+                        "{slurm_word}it got to {progress} but {} is missing, so how its last process ended is unknown (killed?): resume to continue",
+                        record_file.display()
+                    ),
+                ),
                 None if job.is_some() && queue.is_some() => (
                     State::Failed,
                     format!("{slurm_word}the array task ended without starting rlrt"),
                 ),
                 None => (State::NotStarted, "not started".into()),
+                Some("done") => (
+                    State::Failed,
+                    format!(
+                        "{slurm_word}{} says done, but {} is missing: resume to run stage `{stage}` again",
+                        record_file.display(),
+                        stage_status.display()
+                    ),
+                ),
                 Some("interrupted") => (
                     State::Interrupted,
                     format!("{slurm_word}stopped with a checkpoint; resume to continue"),

@@ -323,6 +323,11 @@ impl Scenario {
                     "stage name `{name}` must be a non-empty plain directory name"
                 ));
             }
+            if let Some(c) = name.chars().find(|c| c.is_control()) {
+                return fail(format!(
+                    "stage name {name:?} holds the control character {c:?}: stage names name folders and lines of logs and scripts; write it without control characters"
+                ));
+            }
             if seen.contains_key(name) {
                 return fail(format!(
                     "two stages are named `{name}`: stage names must be unique"

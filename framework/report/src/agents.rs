@@ -163,6 +163,19 @@ pub fn group(
                         "agent `{label}`: pooled {a} and {b} although their configurations differ (--pool-different; first difference: {d})"
                     ));
                 }
+                let seed = run.provenance.seed;
+                if let Some(twin) = agent
+                    .reps
+                    .iter()
+                    .find(|r| seed.is_some() && r.provenance.seed == seed)
+                {
+                    warnings.push(format!(
+                        "agent `{label}`: {} and {} both ran seed {}: they are the same repetition run twice, not two independent ones, so the intervals are too narrow; pooled as given. Run the repetitions with different seeds (`--reps N` gives seed, seed+1, …), or report one of them",
+                        twin.dir.display(),
+                        run.dir.display(),
+                        seed.unwrap_or_default()
+                    ));
+                }
                 agent.reps.push(run);
             }
         }
