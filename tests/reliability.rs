@@ -629,3 +629,59 @@ fn report_names_the_seed_when_two_runs_of_the_same_seed_are_pooled() {
         "{err}"
     );
 }
+
+#[test]
+fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let (_d, path) = scenario_file(SMALL);
+    let p = path.to_str().unwrap();
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = rlrt_with_cache(&root(), &cache, &["run", p, "--out", out.to_str().unwrap()]);
+        let (_, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        (out.join("train/episodes.csv"), err)
+    };
+    let (first, _) = run("a");
+    let original = std::fs::read_to_string(&first).unwrap();
+    let (second, err) = run("b");
+    assert!(err.contains("reused from the cache"), "{err}");
+    // Edit b's table in place: b's file is a hard link into the cache entry.
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new().append(true).open(&second).unwrap();
+    f.write_all(b"999,1,0.0,1.0\n").unwrap();
+    drop(f);
+    let (third, err) = run("c");
+    assert!(
+        err.contains("is not reused") && err.contains("episodes.csv was changed after it was stored"),
+        "{err}"
+    );
+    assert!(!err.contains("reused from the cache"), "{err}");
+    assert_eq!(std::fs::read_to_string(&third).unwrap(), original, "c recomputed the stage");
+    let log = std::fs::read_to_string(cache.join("cache.log")).unwrap();
+    assert_eq!(log.matches(" poisoned ").count(), 1, "{log}");
+    assert_eq!(log.matches(" built ").count(), 2, "{log}");
+    // The rebuilt entry is reused again.
+    let (_, err) = run("d");
+    assert!(err.contains("reused from the cache"), "{err}");
+}
+
+#[test]
+fn a_cache_that_is_a_file_costs_the_sharing_not_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_a_folder = dir.path().join("cache-file");
+    std::fs::write(&not_a_folder, "not a folder").unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let out = dir.path().join("run");
+    let o = rlrt_with_cache(
+        &root(),
+        &not_a_folder,
+        &["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()],
+    );
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("cannot be used") && err.contains("computing the stage without it"), "{err}");
+    assert!(out.join("train/status.json").exists());
+    assert_eq!(std::fs::read_to_string(&not_a_folder).unwrap(), "not a folder");
+}

@@ -14,6 +14,12 @@
 //! in `.claims/`), the others wait on it and then restore the stored entry. An entry appears by
 //! one rename, so nobody reads a half-written one. `cache.log` in the cache records, one line
 //! each, who built, stored, reused or waited for which key.
+//!
+//! Run directories hold hard links into the cache, so a file edited in place in a run directory
+//! is edited in the cache entry too. Each entry therefore carries a manifest ([`MANIFEST`]: the
+//! BLAKE3 of every file in it, written when it was stored) and is checked against it before
+//! every reuse: an entry that differs (or has no manifest) is set aside as
+//! `.poisoned-<key>-…`, logged as `poisoned`, and the stage is computed again.
 
 use crate::loader::LoadedPlugin;
 use crate::lock::{Holder, Lock};
@@ -33,6 +39,28 @@ pub fn default_dir() -> PathBuf {
 /// The cache's log file, in its root: one line per event (`built`, `stored`, `reused`,
 /// `waiting`), each with the time, host, process id and key.
 pub const LOG_FILE: &str = "cache.log";
+
+/// The file in each cache entry that lists the BLAKE3 of every other file in it.
+pub const MANIFEST: &str = ".rlrt-manifest.json";
+
+/// The BLAKE3 of every file under `dir` but the manifest, by path relative to `dir`.
+fn manifest(dir: &Path) -> Result<std::collections::BTreeMap<String, String>> {
+    let mut sums = std::collections::BTreeMap::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for e in std::fs::read_dir(&d).with_context(|| format!("listing {}", d.display()))? {
+            let e = e?;
+            let path = e.path();
+            if e.file_type()?.is_dir() {
+                pending.push(path);
+            } else if d != dir || e.file_name() != MANIFEST {
+                let rel = path.strip_prefix(dir).unwrap_or(&path);
+                sums.insert(rel.to_string_lossy().into_owned(), file_digest(&path)?);
+            }
+        }
+    }
+    Ok(sums)
+}
 
 /// An artifact cache rooted at a directory.
 #[derive(Debug, Clone)]
@@ -119,17 +147,70 @@ impl Cache {
         }
     }
 
-    /// Copies the cached stage `key` into `stage_dir` if there is one; true when it did.
+    /// Why the entry at `entry` may not be reused: a file differs from its manifest, or there
+    /// is no manifest; `None` when every file is as it was stored.
+    fn tampered(entry: &Path) -> Result<Option<String>> {
+        let recorded: std::collections::BTreeMap<String, String> =
+            match std::fs::read(entry.join(MANIFEST)) {
+                Ok(b) => match serde_json::from_slice(&b) {
+                    Ok(m) => m,
+                    Err(_) => return Ok(Some(format!("its {MANIFEST} is damaged"))),
+                },
+                Err(_) => {
+                    return Ok(Some(format!(
+                        "it has no {MANIFEST} (stored by an older rlrt, or edited)"
+                    )))
+                }
+            };
+        let found = manifest(entry)?;
+        for (file, sum) in &recorded {
+            match found.get(file) {
+                None => return Ok(Some(format!("{file} is missing"))),
+                Some(s) if s != sum => {
+                    return Ok(Some(format!(
+                        "{file} was changed after it was stored (edited in place in a run directory that links to it?)"
+                    )))
+                }
+                Some(_) => {}
+            }
+        }
+        if let Some(extra) = found.keys().find(|f| !recorded.contains_key(*f)) {
+            return Ok(Some(format!("{extra} was added after it was stored")));
+        }
+        Ok(None)
+    }
+
+    /// Copies the cached stage `key` into `stage_dir` if there is one that matches its
+    /// manifest; true when it did. An entry that does not match is set aside (renamed to
+    /// `.poisoned-<key>-<pid>-<n>` in the cache), logged, and reported as absent, so the stage is
+    /// computed again and stored anew.
     pub fn restore(&self, key: &str, stage_dir: &Path) -> Result<bool> {
+        static ASIDE: AtomicU64 = AtomicU64::new(0);
         let entry = self.entry(key);
         if !self.reuse || !entry.join("status.json").exists() {
+            return Ok(false);
+        }
+        if let Some(why) = Cache::tampered(&entry)? {
+            let aside = self.root.join(format!(
+                ".poisoned-{key}-{}-{}",
+                std::process::id(),
+                ASIDE.fetch_add(1, Ordering::SeqCst)
+            ));
+            tracing::warn!(
+                "the cache entry {} is not reused: {why}; it is set aside as {} and the stage is computed again",
+                entry.display(),
+                aside.display()
+            );
+            self.log("poisoned", key, &why.replace(' ', "_"));
+            // Another process may have set it aside first: then it is gone already.
+            let _ = std::fs::rename(&entry, &aside);
             return Ok(false);
         }
         if stage_dir.exists() {
             std::fs::remove_dir_all(stage_dir)
                 .with_context(|| format!("clearing {}", stage_dir.display()))?;
         }
-        link_tree(&entry, stage_dir)
+        link_tree(&entry, stage_dir, Some(MANIFEST))
             .with_context(|| format!("restoring {} from the cache", stage_dir.display()))?;
         self.log("reused", key, &format!("into {}", stage_dir.display()));
         Ok(true)
@@ -179,7 +260,16 @@ impl Cache {
             TMP.fetch_add(1, Ordering::SeqCst)
         ));
         let _ = std::fs::remove_dir_all(&tmp);
-        link_tree(stage_dir, &tmp)?;
+        let built = link_tree(stage_dir, &tmp, Some(MANIFEST)).and_then(|()| {
+            let sums = manifest(&tmp)?;
+            std::fs::write(tmp.join(MANIFEST), serde_json::to_vec_pretty(&sums)?)
+                .with_context(|| format!("writing {}", tmp.join(MANIFEST).display()))
+        });
+        if let Err(e) = built {
+            // A failed store (a full disk, a read-only cache) leaves nothing behind.
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
         if std::fs::rename(&tmp, &entry).is_err() {
             // Another run stored the same entry first.
             let _ = std::fs::remove_dir_all(&tmp);
@@ -215,15 +305,19 @@ impl Claim {
     }
 }
 
-/// Recreates the tree `from` at `to`, hard-linking files (copying where links are impossible).
-/// Safe because stage outputs are never modified in place once the stage completed.
-fn link_tree(from: &Path, to: &Path) -> Result<()> {
+/// Recreates the tree `from` at `to`, hard-linking files (copying where links are impossible),
+/// leaving out the file `skip` at the top. rlrt never modifies a completed stage's files in
+/// place; an edit by hand reaches the entry too, and [`Cache::restore`] detects it.
+fn link_tree(from: &Path, to: &Path, skip: Option<&str>) -> Result<()> {
     std::fs::create_dir_all(to)?;
     for e in std::fs::read_dir(from)? {
         let e = e?;
+        if skip.is_some_and(|s| e.file_name() == s) {
+            continue;
+        }
         let (src, dst) = (e.path(), to.join(e.file_name()));
         if e.file_type()?.is_dir() {
-            link_tree(&src, &dst)?;
+            link_tree(&src, &dst, None)?;
         } else if std::fs::hard_link(&src, &dst).is_err() {
             std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
         }
@@ -267,6 +361,28 @@ mod tests {
     }
 
     #[test]
+    fn an_entry_edited_through_a_run_directorys_hard_link_is_set_aside_not_reused() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = cache(&dir.path().join("cache"));
+        let key = "p".repeat(64);
+        c.store(&key, &stage_dir(dir.path(), "work", "result")).unwrap();
+        let a = dir.path().join("run-a");
+        assert!(c.restore(&key, &a).unwrap());
+        // Edited in place: the run's file is the entry's file.
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(a.join("out.txt"))
+            .unwrap();
+        f.write_all(b" edited").unwrap();
+        drop(f);
+        assert!(!c.restore(&key, &dir.path().join("run-b")).unwrap());
+        assert!(!c.root().join(&key).exists(), "the poisoned entry is set aside");
+        let log = std::fs::read_to_string(c.root().join(LOG_FILE)).unwrap();
+        assert!(log.contains(" poisoned ") && log.contains("out.txt_was_changed"), "{log}");
+    }
+
+    #[test]
     fn a_claim_makes_the_second_builder_wait_and_then_restore() {
         let dir = tempfile::tempdir().unwrap();
         let c = cache(&dir.path().join("cache"));
@@ -298,6 +414,9 @@ mod tests {
         assert_eq!(log.matches(" built ").count(), 1, "{log}");
         assert_eq!(log.matches(" stored ").count(), 1, "{log}");
         assert_eq!(log.matches(" reused ").count(), 1, "{log}");
+        for t in 0..2 {
+            assert!(!dir.path().join(format!("run-{t}")).join(MANIFEST).exists());
+        }
         let restored: Vec<String> = (0..2)
             .map(|t| dir.path().join(format!("run-{t}/out.txt")))
             .filter(|p| p.exists())

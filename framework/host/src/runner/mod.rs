@@ -105,8 +105,19 @@ pub fn run_repetition(
         if let (Some(cache), Some(key)) = (opts.cache, &key) {
             let mut reused = cache.restore(key, &stage_dir)?;
             if !reused {
-                claim = Some(cache.claim(key, stage.name())?);
-                reused = cache.restore(key, &stage_dir)?;
+                // A cache that cannot be claimed in (read-only, full, not a folder) costs the
+                // sharing, not the run.
+                match cache.claim(key, stage.name()) {
+                    Ok(c) => {
+                        claim = Some(c);
+                        reused = cache.restore(key, &stage_dir)?;
+                    }
+                    Err(e) => tracing::warn!(
+                        "stage `{}`: the artifact cache {} cannot be used ({e:#}); computing the stage without it (set RLRT_CACHE to a writable folder to share stages)",
+                        stage.name(),
+                        cache.root().display()
+                    ),
+                }
             }
             if reused {
                 let status = read_status(&stage_dir)?.context("cache entry without status")?;
