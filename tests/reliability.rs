@@ -685,3 +685,46 @@ fn a_cache_that_is_a_file_costs_the_sharing_not_the_run() {
     assert!(out.join("train/status.json").exists());
     assert_eq!(std::fs::read_to_string(&not_a_folder).unwrap(), "not a folder");
 }
+
+#[test]
+fn two_runs_racing_into_one_out_leave_one_whole_run_and_tell_the_other_so() {
+    let (_d, path) = scenario_file(SMALL);
+    for attempt in 0..6 {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("race");
+        let children: Vec<_> = ["1", "2"]
+            .iter()
+            .map(|seed| {
+                Command::new(env!("CARGO_BIN_EXE_rlrt"))
+                    .args(["run", path.to_str().unwrap(), "--seed", seed, "--out"])
+                    .arg(&out)
+                    .env("RLRT_CACHE", dir.path().join("cache"))
+                    .env("RLRT_PLUGIN_PATH", plugin_dir())
+                    .stdout(std::process::Stdio::piped())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        let outputs: Vec<Output> = children
+            .into_iter()
+            .map(|c| c.wait_with_output().unwrap())
+            .collect();
+        let winners: Vec<usize> = (0..2).filter(|&i| outputs[i].status.success()).collect();
+        assert_eq!(winners.len(), 1, "attempt {attempt}: {:?}", outputs.iter().map(text).collect::<Vec<_>>());
+        let (winner, loser) = (winners[0], 1 - winners[0]);
+        assert_user_error(&outputs[loser], &["already holds a run"]);
+        let seed = winner + 1;
+        let ron = std::fs::read_to_string(out.join("run.ron")).unwrap();
+        assert!(ron.contains(&format!("seed: {seed},")), "attempt {attempt}: run.ron is not the winner's (seed {seed}):\n{ron}");
+        let meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+        assert_eq!(meta["seed"], seed as u64, "attempt {attempt}");
+        let leftovers: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+    }
+}

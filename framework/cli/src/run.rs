@@ -305,17 +305,32 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
 }
 
 /// Writes a prepared run's directory: `run.ron`, `meta.json`, and with a sweep `sweep.json`
-/// and each point's `run.ron` and `meta.json`. Refuses a directory that holds anything.
+/// and each point's `run.ron` and `meta.json`. Refuses a directory that holds anything. The
+/// directory's run lock is held from before the first check to the last file written, so of two
+/// runs started into one `--out` exactly one writes it, and the other is told it holds a run.
 fn create(run: &OpenRun, base: &Session) -> Result<()> {
     let dir = &run.plan.dir;
-    anyhow::ensure!(
-        !dir.join("run.ron").exists(),
-        "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
-        dir.display(),
-        dir.display()
-    );
+    let already = || {
+        anyhow::anyhow!(
+            "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
+            dir.display(),
+            dir.display()
+        )
+    };
+    anyhow::ensure!(!dir.join("run.ron").exists(), already());
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let _creating = match Lock::try_acquire(&dir.join(RUN_LOCK))? {
+        Ok(lock) => lock,
+        Err(holder) => anyhow::bail!(
+            "{} already holds a run, which {} is creating or running: use `rlrt run --resume {}` to continue it once that ends, or another --out",
+            dir.display(),
+            holder.map_or("another process".into(), |h| h.to_string()),
+            dir.display()
+        ),
+    };
+    anyhow::ensure!(!dir.join("run.ron").exists(), already());
     let occupied = std::fs::read_dir(dir)
-        .map(|mut d| d.next().is_some())
+        .map(|d| d.flatten().any(|e| e.file_name() != RUN_LOCK))
         .unwrap_or(false);
     anyhow::ensure!(
         !occupied,

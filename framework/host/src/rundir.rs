@@ -16,30 +16,46 @@ pub fn default_dir(base: &Path, name: &str) -> PathBuf {
     base.join(format!("{name}-{stamp}"))
 }
 
-/// Writes `contents` to `path` atomically (temporary file, fsync, rename). Whatever is at the
-/// temporary path — a leftover file or a planted symlink — is removed first, and the temporary
-/// file is created anew (`O_EXCL`), so no symlink is followed.
+/// Writes `contents` to `path` atomically (temporary file, fsync, rename). The temporary file
+/// is this writer's own — `.<name>.<pid>-<n>.tmp` beside `path`, created anew (`O_EXCL`, which
+/// never follows a symlink) — so two processes writing the same file never touch each other's
+/// temporary file, and whatever else lies beside `path` is left alone. A failed write removes
+/// its own temporary file.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     use std::io::Write;
-    let tmp = path.with_extension("tmp");
-    if let Ok(m) = std::fs::symlink_metadata(&tmp) {
-        let removed = match m.file_type().is_dir() {
-            true => std::fs::remove_dir_all(&tmp),
-            false => std::fs::remove_file(&tmp),
-        };
-        removed.with_context(|| format!("removing the leftover {}", tmp.display()))?;
-    }
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    f.write_all(contents)
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} names no file", path.display()))?
+        .to_string_lossy()
+        .into_owned();
+    let (tmp, mut f) = loop {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let tmp = path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(f) => break (tmp, f),
+            // Left by an earlier process with this pid: take the next name.
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < (1 << 20) => {}
+            Err(e) => return Err(e).with_context(|| format!("writing {}", tmp.display())),
+        }
+    };
+    let written = f
+        .write_all(contents)
         .and_then(|()| f.sync_all())
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
+        .with_context(|| format!("writing {}", tmp.display()))
+        .and_then(|()| {
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+        });
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// The CPU's model name (`/proc/cpuinfo`), when the system says.
