@@ -465,10 +465,15 @@ fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
     let dir = tempfile::tempdir().unwrap();
     let run = unfinished_dqn_run(dir.path());
     let runner = run.join("train/checkpoint/runner.json");
-    let sealed: serde_json::Value = serde_json::from_slice(&std::fs::read(&runner).unwrap()).unwrap();
+    let sealed: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&runner).unwrap()).unwrap();
     assert!(sealed["blake3"].is_string(), "{sealed}");
     // The older form: the counters alone, no checksum.
-    std::fs::write(&runner, serde_json::to_vec_pretty(&sealed["progress"]).unwrap()).unwrap();
+    std::fs::write(
+        &runner,
+        serde_json::to_vec_pretty(&sealed["progress"]).unwrap(),
+    )
+    .unwrap();
     let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
     assert_user_error(
         &o,
@@ -481,13 +486,22 @@ fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
         !run.join("train/status.json").exists(),
         "the refused resume ran the stage"
     );
-    let o = rlrt(&["run", "--resume", run.to_str().unwrap(), "--accept-unverified"]);
+    let o = rlrt(&[
+        "run",
+        "--resume",
+        run.to_str().unwrap(),
+        "--accept-unverified",
+    ]);
     let (_, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("resuming unverified"), "{err}");
     let rows = csv_without_time(&run.join("train/episodes.csv"));
     assert_eq!(rows.len(), 15, "the run continued to its 15 episodes");
-    let o = rlrt(&["run", "scenarios/cartpole-random.ron", "--accept-unverified"]);
+    let o = rlrt(&[
+        "run",
+        "scenarios/cartpole-random.ron",
+        "--accept-unverified",
+    ]);
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--resume"), "{err}");
@@ -507,7 +521,10 @@ fn thread_counts_repetitions_and_sweeps_beyond_their_caps_are_refused_at_once() 
     let max = u64::MAX.to_string();
     for reps in ["1000000000", max.as_str()] {
         let o = rlrt(&["run", p, "--reps", reps, "--out", "/nonexistent/never"]);
-        assert_user_error(&o, &[&format!("--reps {reps}"), "at most 100000 repetitions"]);
+        assert_user_error(
+            &o,
+            &[&format!("--reps {reps}"), "at most 100000 repetitions"],
+        );
         let o = rlrt(&["check", p, "--reps", reps]);
         assert_user_error(&o, &[&format!("--reps {reps}"), "at most 100000"]);
     }
@@ -515,9 +532,33 @@ fn thread_counts_repetitions_and_sweeps_beyond_their_caps_are_refused_at_once() 
     let axis = format!("stages.train.budget={}", values.join(","));
     let seeds: Vec<String> = (0..1000).map(|i| i.to_string()).collect();
     let other = format!("stages.train.checkpoint_every={}", seeds[1..].join(","));
-    let o = rlrt(&["run", p, "--sweep", &axis, "--sweep", &other, "--out", "/nonexistent/never"]);
-    assert_user_error(&o, &["more than 10000 points", "1000 value(s) of stages.train.budget"]);
-    let o = rlrt(&["run", p, "--sweep", &axis, "--reps", "1000", "--out", "/nonexistent/never"]);
+    let o = rlrt(&[
+        "run",
+        p,
+        "--sweep",
+        &axis,
+        "--sweep",
+        &other,
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "more than 10000 points",
+            "1000 value(s) of stages.train.budget",
+        ],
+    );
+    let o = rlrt(&[
+        "run",
+        p,
+        "--sweep",
+        &axis,
+        "--reps",
+        "1000",
+        "--out",
+        "/nonexistent/never",
+    ]);
     assert_user_error(&o, &["1000000 tasks", "at most 100000"]);
     assert!(
         started.elapsed() < std::time::Duration::from_secs(60),
@@ -529,7 +570,10 @@ fn thread_counts_repetitions_and_sweeps_beyond_their_caps_are_refused_at_once() 
 #[test]
 fn check_of_a_proc_file_reads_at_most_the_scenario_limit() {
     let o = rlrt(&["check", "/proc/self/pagemap"]);
-    assert_user_error(&o, &["/proc/self/pagemap", "holds more than 16777216 bytes"]);
+    assert_user_error(
+        &o,
+        &["/proc/self/pagemap", "holds more than 16777216 bytes"],
+    );
 }
 
 const FRAMES_AND_VAE: &str = r#"
@@ -548,18 +592,37 @@ fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
     let dir = tempfile::tempdir().unwrap();
     let (_d, path) = scenario_file(&FRAMES_AND_VAE.replace("latent: 8", "latent: 100000000"));
     let out = dir.path().join("vae");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_user_error(
         &o,
-        &["Vae(latent: 100000000)'s layers needs at least", "is available (", "fits; lower `latent`"],
+        &[
+            "Vae(latent: 100000000)'s layers needs at least",
+            "is available (",
+            "fits; lower `latent`",
+        ],
     );
     let (_d, path) =
         scenario_file(&FRAMES_AND_VAE.replace("Resize(64, 64)", "Resize(100000, 100000)"));
     let out = dir.path().join("resize");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_user_error(
         &o,
-        &["Resize(100000, 100000)", "needs at least", "is available (", "give Resize a smaller size"],
+        &[
+            "Resize(100000, 100000)",
+            "needs at least",
+            "is available (",
+            "give Resize a smaller size",
+        ],
     );
 }
 
@@ -579,7 +642,12 @@ fn weak_errors_a_stage_name_with_a_newline_a_label_with_one_task_alone_and_rende
     assert!(err.contains("--resume"), "{err}");
     let dir = tempfile::tempdir().unwrap();
     let gif = dir.path().join("a.txt");
-    let o = rlrt(&["render", path.to_str().unwrap(), "--out", gif.to_str().unwrap()]);
+    let o = rlrt(&[
+        "render",
+        path.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
     assert_user_error(&o, &["must end in `.gif`", "a.gif"]);
     assert!(!gif.exists());
 }
@@ -599,11 +667,20 @@ fn status_names_a_damaged_or_missing_task_json_and_a_damaged_status_json() {
     };
     let record = run.join("task.json");
     std::fs::write(&record, "{\"task\": 0, \"lab").unwrap();
-    status(&["failed", "task.json is damaged", "12/15 episodes", "resume to continue"]);
+    status(&[
+        "failed",
+        "task.json is damaged",
+        "12/15 episodes",
+        "resume to continue",
+    ]);
     std::fs::remove_file(&record).unwrap();
     status(&["failed", "task.json is missing", "12/15 episodes"]);
     std::fs::write(run.join("train/status.json"), "{\"stage\": \"tr").unwrap();
-    status(&["failed", "status.json is damaged", "resume to run stage `train` again"]);
+    status(&[
+        "failed",
+        "status.json is damaged",
+        "resume to run stage `train` again",
+    ]);
 }
 
 #[test]
@@ -649,16 +726,24 @@ fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
     assert!(err.contains("reused from the cache"), "{err}");
     // Edit b's table in place: b's file is a hard link into the cache entry.
     use std::io::Write;
-    let mut f = std::fs::OpenOptions::new().append(true).open(&second).unwrap();
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&second)
+        .unwrap();
     f.write_all(b"999,1,0.0,1.0\n").unwrap();
     drop(f);
     let (third, err) = run("c");
     assert!(
-        err.contains("is not reused") && err.contains("episodes.csv was changed after it was stored"),
+        err.contains("is not reused")
+            && err.contains("episodes.csv was changed after it was stored"),
         "{err}"
     );
     assert!(!err.contains("reused from the cache"), "{err}");
-    assert_eq!(std::fs::read_to_string(&third).unwrap(), original, "c recomputed the stage");
+    assert_eq!(
+        std::fs::read_to_string(&third).unwrap(),
+        original,
+        "c recomputed the stage"
+    );
     let log = std::fs::read_to_string(cache.join("cache.log")).unwrap();
     assert_eq!(log.matches(" poisoned ").count(), 1, "{log}");
     assert_eq!(log.matches(" built ").count(), 2, "{log}");
@@ -677,13 +762,24 @@ fn a_cache_that_is_a_file_costs_the_sharing_not_the_run() {
     let o = rlrt_with_cache(
         &root(),
         &not_a_folder,
-        &["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
     );
     let (_, err) = text(&o);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("cannot be used") && err.contains("computing the stage without it"), "{err}");
+    assert!(
+        err.contains("cannot be used") && err.contains("computing the stage without it"),
+        "{err}"
+    );
     assert!(out.join("train/status.json").exists());
-    assert_eq!(std::fs::read_to_string(&not_a_folder).unwrap(), "not a folder");
+    assert_eq!(
+        std::fs::read_to_string(&not_a_folder).unwrap(),
+        "not a folder"
+    );
 }
 
 #[test]
@@ -711,12 +807,20 @@ fn two_runs_racing_into_one_out_leave_one_whole_run_and_tell_the_other_so() {
             .map(|c| c.wait_with_output().unwrap())
             .collect();
         let winners: Vec<usize> = (0..2).filter(|&i| outputs[i].status.success()).collect();
-        assert_eq!(winners.len(), 1, "attempt {attempt}: {:?}", outputs.iter().map(text).collect::<Vec<_>>());
+        assert_eq!(
+            winners.len(),
+            1,
+            "attempt {attempt}: {:?}",
+            outputs.iter().map(text).collect::<Vec<_>>()
+        );
         let (winner, loser) = (winners[0], 1 - winners[0]);
         assert_user_error(&outputs[loser], &["already holds a run"]);
         let seed = winner + 1;
         let ron = std::fs::read_to_string(out.join("run.ron")).unwrap();
-        assert!(ron.contains(&format!("seed: {seed},")), "attempt {attempt}: run.ron is not the winner's (seed {seed}):\n{ron}");
+        assert!(
+            ron.contains(&format!("seed: {seed},")),
+            "attempt {attempt}: run.ron is not the winner's (seed {seed}):\n{ron}"
+        );
         let meta: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
         assert_eq!(meta["seed"], seed as u64, "attempt {attempt}");

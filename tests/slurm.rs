@@ -635,7 +635,11 @@ echo 4242
 /// `rlrt ARGS` in `place` with the stand-in `sbatch` first on PATH.
 fn rlrt_standin(place: &Place, args: &[&str]) -> std::process::Output {
     let bin = standin_sbatch(place);
-    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
     Command::new(env!("CARGO_BIN_EXE_rlrt"))
         .args(args)
         .current_dir(place.tmp.path())
@@ -669,7 +673,10 @@ fn a_newline_in_any_slurm_value_is_refused_before_anything_is_written_or_run() {
     let cases: [(&[&str], &[&str]); 6] = [
         (
             &["--partition", "debug\ntouch PWNED-partition"],
-            &["--partition \"debug\\ntouch PWNED-partition\"", "control character '\\n'"],
+            &[
+                "--partition \"debug\\ntouch PWNED-partition\"",
+                "control character '\\n'",
+            ],
         ),
         (
             &["--mem", "1G\ntouch PWNED-mem"],
@@ -681,13 +688,24 @@ fn a_newline_in_any_slurm_value_is_refused_before_anything_is_written_or_run() {
         ),
         (
             &["--sbatch-arg=--account=x\ntouch PWNED-arg"],
-            &["--sbatch-arg \"--account=x\\ntouch PWNED-arg\"", "control character"],
+            &[
+                "--sbatch-arg \"--account=x\\ntouch PWNED-arg\"",
+                "control character",
+            ],
         ),
         (
             &["--sweep", "stages.train.name=\"a\ntouch PWNED-sweep\""],
             &["--sweep", "PWNED-sweep", "control character '\\n'"],
         ),
-        (&[], &["--out", "\\ntouch PWNED-out", "control character", "choose a folder name"]),
+        (
+            &[],
+            &[
+                "--out",
+                "\\ntouch PWNED-out",
+                "control character",
+                "choose a folder name",
+            ],
+        ),
     ];
     for (extra, needles) in cases {
         let place = Place::new();
@@ -718,7 +736,10 @@ fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_gramma
     let cases: [(&[&str], &[&str]); 9] = [
         (
             &["--partition", "debug;touch PWNED"],
-            &["--partition \"debug;touch PWNED\" is not a partition name", "sinfo"],
+            &[
+                "--partition \"debug;touch PWNED\" is not a partition name",
+                "sinfo",
+            ],
         ),
         (
             &["--partition", "de'bug"],
@@ -726,7 +747,10 @@ fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_gramma
         ),
         (
             &["--mem", "$(touch PWNED)"],
-            &["--mem \"$(touch PWNED)\" is not a Slurm memory size", "e.g. --mem 4G"],
+            &[
+                "--mem \"$(touch PWNED)\" is not a Slurm memory size",
+                "e.g. --mem 4G",
+            ],
         ),
         (
             &["--mem", "4GB"],
@@ -734,7 +758,11 @@ fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_gramma
         ),
         (
             &["--time", "`touch PWNED`"],
-            &["--time \"`touch PWNED`\" is not a Slurm time limit", "HH:MM:SS", "UNLIMITED"],
+            &[
+                "--time \"`touch PWNED`\" is not a Slurm time limit",
+                "HH:MM:SS",
+                "UNLIMITED",
+            ],
         ),
         (
             &["--time", "4h"],
@@ -742,7 +770,11 @@ fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_gramma
         ),
         (
             &["--sbatch-arg=--account=\"x\""],
-            &["--sbatch-arg \"--account=\\\"x\\\"\"", "the value holds '\"'", "one long option per --sbatch-arg"],
+            &[
+                "--sbatch-arg \"--account=\\\"x\\\"\"",
+                "the value holds '\"'",
+                "one long option per --sbatch-arg",
+            ],
         ),
         (
             &["--sbatch-arg=--account=p --wrap=touch"],
@@ -759,8 +791,14 @@ fn shell_and_sbatch_metacharacters_in_slurm_options_are_refused_by_slurms_gramma
         args.extend_from_slice(extra);
         let o = rlrt_standin(&place, &args);
         assert_user_error(&o, needles);
-        assert!(!place.path("standin.log").exists(), "{extra:?}: sbatch was called");
-        assert!(!place.path("run").exists(), "{extra:?}: the run directory was created");
+        assert!(
+            !place.path("standin.log").exists(),
+            "{extra:?}: sbatch was called"
+        );
+        assert!(
+            !place.path("run").exists(),
+            "{extra:?}: the run directory was created"
+        );
     }
     let place = Place::new();
     let o = rlrt_standin(&place, &["run", &s, "--slurm", "--cpus-per-task", "0"]);
@@ -827,7 +865,11 @@ fn a_run_directory_full_of_metacharacters_reaches_real_slurm_literally() {
     let out_s = out.to_str().unwrap();
     let stdout = ok(
         &place,
-        &run_args(&s, out_s, &["--set", "stages.train.budget=Episodes(3)", "--slurm"]),
+        &run_args(
+            &s,
+            out_s,
+            &["--set", "stages.train.budget=Episodes(3)", "--slurm"],
+        ),
     );
     let job = job_id(&stdout);
     wait_for_job(&job);

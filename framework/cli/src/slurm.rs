@@ -157,7 +157,9 @@ pub fn is_slurm_time(v: &str) -> bool {
 /// Slurm's memory grammar for `--mem`: a whole number with an optional unit `K`, `M`, `G` or `T`
 /// (megabytes without one).
 pub fn is_slurm_mem(v: &str) -> bool {
-    let digits = v.strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']).unwrap_or(v);
+    let digits = v
+        .strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't'])
+        .unwrap_or(v);
     !digits.is_empty() && digits.len() <= 15 && digits.bytes().all(|b| b.is_ascii_digit())
 }
 
@@ -214,7 +216,11 @@ impl SlurmArgs {
     /// control characters), so nothing of them is ever read as a command.
     pub fn validate(&self) -> Result<()> {
         if let Some(p) = &self.partition {
-            refuse_control("--partition", p, "give the partition's name, e.g. --partition debug")?;
+            refuse_control(
+                "--partition",
+                p,
+                "give the partition's name, e.g. --partition debug",
+            )?;
             if !is_partition(p) {
                 bail!("--partition {p:?} is not a partition name: letters, digits, `_`, `-` and `.` (several joined by `,`), e.g. --partition debug (`sinfo -s` lists them)")
             }
@@ -253,10 +259,26 @@ fn check_input(s: &ScriptInput<'_>) -> Result<()> {
         "rename the scenario (`name:` in the file, or the file itself)",
     )?;
     let paths = [
-        ("the run directory", s.plan.dir.as_path(), "choose another --out"),
-        ("the rlrt executable", s.exe.as_path(), "install rlrt at a plain path"),
-        ("the artifact cache (RLRT_CACHE)", s.cache.as_path(), "set RLRT_CACHE to a plain path"),
-        ("the working directory", s.cwd.as_path(), "start rlrt from another folder"),
+        (
+            "the run directory",
+            s.plan.dir.as_path(),
+            "choose another --out",
+        ),
+        (
+            "the rlrt executable",
+            s.exe.as_path(),
+            "install rlrt at a plain path",
+        ),
+        (
+            "the artifact cache (RLRT_CACHE)",
+            s.cache.as_path(),
+            "set RLRT_CACHE to a plain path",
+        ),
+        (
+            "the working directory",
+            s.cwd.as_path(),
+            "start rlrt from another folder",
+        ),
     ];
     for (what, p, fix) in paths {
         check_path(what, p, fix)?;
@@ -334,7 +356,10 @@ pub fn script(s: &ScriptInput<'_>) -> Result<String> {
         array_spec(&s.tasks.iter().map(|t| t.id).collect::<Vec<_>>())
     );
     out += &format!("#SBATCH --chdir={}\n", sbatch_value(&s.cwd));
-    out += &format!("#SBATCH --output={}\n", sbatch_value(&logs.join("%A_%a.log")));
+    out += &format!(
+        "#SBATCH --output={}\n",
+        sbatch_value(&logs.join("%A_%a.log"))
+    );
     out += "#SBATCH --open-mode=append\n";
     if let Some(p) = &s.args.partition {
         out += &format!("#SBATCH --partition={p}\n");
@@ -539,10 +564,29 @@ mod tests {
 
     #[test]
     fn slurm_times_memory_and_partitions_follow_slurms_grammar() {
-        for t in ["30", "30:00", "4:00:00", "1-12", "1-12:30", "1-12:30:00", "UNLIMITED", "infinite"] {
+        for t in [
+            "30",
+            "30:00",
+            "4:00:00",
+            "1-12",
+            "1-12:30",
+            "1-12:30:00",
+            "UNLIMITED",
+            "infinite",
+        ] {
             assert!(is_slurm_time(t), "{t}");
         }
-        for t in ["", "1:2:3:4", "1-", "-5", "1-2:3:4:5", "4h", "1:00;x", "1:00\nx", "$(x)"] {
+        for t in [
+            "",
+            "1:2:3:4",
+            "1-",
+            "-5",
+            "1-2:3:4:5",
+            "4h",
+            "1:00;x",
+            "1:00\nx",
+            "$(x)",
+        ] {
             assert!(!is_slurm_time(t), "{t}");
         }
         for m in ["4G", "4096", "512M", "1t", "0"] {
@@ -557,7 +601,13 @@ mod tests {
 
     #[test]
     fn sbatch_args_are_one_long_option_each() {
-        for a in ["--account=proj42", "--exclusive", "--gres=gpu:2", "--mail-user=a@b.c", "--nodelist=n[1-4]"] {
+        for a in [
+            "--account=proj42",
+            "--exclusive",
+            "--gres=gpu:2",
+            "--mail-user=a@b.c",
+            "--nodelist=n[1-4]",
+        ] {
             check_sbatch_arg(a).unwrap();
         }
         for (a, needle) in [

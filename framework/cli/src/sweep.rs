@@ -209,7 +209,13 @@ mod tests {
         }
         let many: String = (0..101).map(|i| format!("{i},")).collect();
         let many = parse_axis(&format!("a.b={}", many.trim_end_matches(','))).unwrap();
-        let big = [many.clone(), Axis { path: "a.c".into(), ..many.clone() }];
+        let big = [
+            many.clone(),
+            Axis {
+                path: "a.c".into(),
+                ..many.clone()
+            },
+        ];
         assert!(grid(&big[..1]).is_ok());
         let e = grid(&big).unwrap_err().to_string();
         assert!(e.contains("more than 10000 points"), "{e}");

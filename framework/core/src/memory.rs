@@ -169,7 +169,10 @@ mod tests {
         let e = ensure_lower_bound_fits_in(Some(&a), "x", 960, |_| "fits".into())
             .unwrap_err()
             .to_string();
-        assert!(e.contains("at most half") && e.contains("is available (test)"), "{e}");
+        assert!(
+            e.contains("at most half") && e.contains("is available (test)"),
+            "{e}"
+        );
     }
 
     #[test]

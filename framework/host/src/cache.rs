@@ -365,7 +365,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let c = cache(&dir.path().join("cache"));
         let key = "p".repeat(64);
-        c.store(&key, &stage_dir(dir.path(), "work", "result")).unwrap();
+        c.store(&key, &stage_dir(dir.path(), "work", "result"))
+            .unwrap();
         let a = dir.path().join("run-a");
         assert!(c.restore(&key, &a).unwrap());
         // Edited in place: the run's file is the entry's file.
@@ -377,9 +378,15 @@ mod tests {
         f.write_all(b" edited").unwrap();
         drop(f);
         assert!(!c.restore(&key, &dir.path().join("run-b")).unwrap());
-        assert!(!c.root().join(&key).exists(), "the poisoned entry is set aside");
+        assert!(
+            !c.root().join(&key).exists(),
+            "the poisoned entry is set aside"
+        );
         let log = std::fs::read_to_string(c.root().join(LOG_FILE)).unwrap();
-        assert!(log.contains(" poisoned ") && log.contains("out.txt_was_changed"), "{log}");
+        assert!(
+            log.contains(" poisoned ") && log.contains("out.txt_was_changed"),
+            "{log}"
+        );
     }
 
     #[test]

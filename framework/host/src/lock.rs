@@ -80,7 +80,10 @@ fn open(path: &Path) -> Result<File> {
     let file = match file {
         Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
             return refuse_link(path).and(Err(e).with_context(|| {
-                format!("opening the lock file {} (a symbolic link?)", path.display())
+                format!(
+                    "opening the lock file {} (a symbolic link?)",
+                    path.display()
+                )
             }))
         }
         other => other.with_context(|| format!("opening the lock file {}", path.display()))?,
@@ -252,7 +255,10 @@ mod tests {
         let link = dir.path().join("x.lock");
         std::os::unix::fs::symlink(&target, &link).unwrap();
         let e = Lock::try_acquire(&link).unwrap_err().to_string();
-        assert!(e.contains("is a symbolic link") && e.contains("precious.txt"), "{e}");
+        assert!(
+            e.contains("is a symbolic link") && e.contains("precious.txt"),
+            "{e}"
+        );
         assert!(Lock::holder(&link).is_err());
         let hard = dir.path().join("y.lock");
         std::fs::hard_link(&target, &hard).unwrap();

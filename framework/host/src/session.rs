@@ -153,9 +153,8 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
         "{} holds more than {MAX_SCENARIO_BYTES} bytes; a scenario is at most that (is it the right file?)",
         path.display()
     );
-    let original = String::from_utf8(bytes).map_err(|e| {
-        read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e))
-    })?;
+    let original = String::from_utf8(bytes)
+        .map_err(|e| read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
     let original = strip_bom(&original);
     let (text, applied) = overrides::apply_tracked(original, sets)
         .with_context(|| format!("applying --set to {}", path.display()))?;

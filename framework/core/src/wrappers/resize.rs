@@ -90,10 +90,15 @@ impl ObservationTransform for Resize {
                 // resizing holds (later wrappers and buffers keep several frames).
                 let bytes = out.iter().map(|&d| d as u128).product::<u128>();
                 crate::memory::ensure_lower_bound_fits(
-                    &format!("Resize({}, {}) of {shape:?} frames (one {out:?} frame)", self.height, self.width),
+                    &format!(
+                        "Resize({}, {}) of {shape:?} frames (one {out:?} frame)",
+                        self.height, self.width
+                    ),
                     bytes,
                     |available| {
-                        let side = ((available / 2) as f64 / out.get(2).copied().unwrap_or(1) as f64).sqrt();
+                        let side = ((available / 2) as f64
+                            / out.get(2).copied().unwrap_or(1) as f64)
+                            .sqrt();
                         format!("frames of about {0}x{0} fit; give Resize a smaller size (e.g. Resize(64, 64))", side as u64)
                     },
                 )?;
