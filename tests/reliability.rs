@@ -607,7 +607,7 @@ fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
         ],
     );
     let (_d, path) =
-        scenario_file(&FRAMES_AND_VAE.replace("Resize(64, 64)", "Resize(100000, 100000)"));
+        scenario_file(&FRAMES_AND_VAE.replace("Resize(64, 64)", "Resize(1000000, 1000000)"));
     let out = dir.path().join("resize");
     let o = rlrt(&[
         "run",
@@ -618,7 +618,7 @@ fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
     assert_user_error(
         &o,
         &[
-            "Resize(100000, 100000)",
+            "Resize(1000000, 1000000)",
             "needs at least",
             "is available (",
             "give Resize a smaller size",
@@ -721,7 +721,7 @@ fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
         (out.join("train/episodes.csv"), err)
     };
     let (first, _) = run("a");
-    let original = std::fs::read_to_string(&first).unwrap();
+    let original = csv_without_time(&first);
     let (second, err) = run("b");
     assert!(err.contains("reused from the cache"), "{err}");
     // Edit b's table in place: b's file is a hard link into the cache entry.
@@ -740,7 +740,7 @@ fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
     );
     assert!(!err.contains("reused from the cache"), "{err}");
     assert_eq!(
-        std::fs::read_to_string(&third).unwrap(),
+        csv_without_time(&third),
         original,
         "c recomputed the stage"
     );
