@@ -501,10 +501,10 @@ fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
         "run",
         "scenarios/cartpole-random.ron",
         "--accept-unverified",
+        "--out",
+        "/nonexistent/never",
     ]);
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("--resume"), "{err}");
+    assert_user_error(&o, &["--accept-unverified needs --resume RUN_DIR"]);
 }
 
 #[test]
@@ -636,10 +636,15 @@ fn weak_errors_a_stage_name_with_a_newline_a_label_with_one_task_alone_and_rende
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("control character"), "{err}");
-    let o = rlrt(&["run", path.to_str().unwrap(), "--task", "0"]);
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "--task without --resume: {err}");
-    assert!(err.contains("--resume"), "{err}");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--task",
+        "0",
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(&o, &["--task 0 needs --resume RUN_DIR"]);
     let dir = tempfile::tempdir().unwrap();
     let gif = dir.path().join("a.txt");
     let o = rlrt(&[
@@ -739,11 +744,7 @@ fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
         "{err}"
     );
     assert!(!err.contains("reused from the cache"), "{err}");
-    assert_eq!(
-        csv_without_time(&third),
-        original,
-        "c recomputed the stage"
-    );
+    assert_eq!(csv_without_time(&third), original, "c recomputed the stage");
     let log = std::fs::read_to_string(cache.join("cache.log")).unwrap();
     assert_eq!(log.matches(" poisoned ").count(), 1, "{log}");
     assert_eq!(log.matches(" built ").count(), 2, "{log}");

@@ -358,6 +358,16 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
     install_ctrl_c(stop);
 
+    // clap's `requires` does not hold these to --resume: say so instead of ignoring them.
+    if args.resume.is_none() {
+        if let Some(k) = args.task {
+            anyhow::bail!("--task {k} needs --resume RUN_DIR: it runs task {k} of an existing run directory (what a Slurm array task runs), e.g. `rlrt run --resume runs/x --task {k}`")
+        }
+        anyhow::ensure!(
+            !args.accept_unverified,
+            "--accept-unverified needs --resume RUN_DIR: it lets a resume continue from an unsealed checkpoint, and a new run has none"
+        );
+    }
     if let (Some(dir), Some(k)) = (&args.resume, args.task) {
         return run_array_task(dir, k, args.fresh, args.accept_unverified, stop);
     }

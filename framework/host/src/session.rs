@@ -140,13 +140,21 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
         meta.len()
     );
     // `st_size` is not the length of every file (`/proc` files say 0, or a size they never
-    // give): read at most one byte past the limit, whatever the size says.
+    // give): read in 64 KiB pieces (some `/proc` files only answer reads of whole records)
+    // until the limit is passed, whatever the size says.
     let mut bytes = Vec::new();
     {
         use std::io::Read;
-        std::fs::File::open(path)
-            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes))
-            .map_err(read_error)?;
+        let mut file = std::fs::File::open(path).map_err(read_error)?;
+        let mut piece = vec![0u8; 64 << 10];
+        while bytes.len() as u64 <= MAX_SCENARIO_BYTES {
+            match file.read(&mut piece) {
+                Ok(0) => break,
+                Ok(n) => bytes.extend_from_slice(&piece[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(read_error(e).into()),
+            }
+        }
     }
     anyhow::ensure!(
         bytes.len() as u64 <= MAX_SCENARIO_BYTES,
