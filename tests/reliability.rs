@@ -387,3 +387,449 @@ fn check_refuses_cross_stage_references_to_missing_later_or_wrong_kind_stages() 
         assert_user_error(&o, &[message, position]);
     }
 }
+
+// Issue 27 through the real binary: lock files never followed through links (item 2), the
+// checkpoint seal (item 3), sizes nobody checked (item 6), weak errors (items 7 and 9), the
+// cache's manifest (item 4), an unusable cache (item 8) and run-directory creation races (5).
+
+/// A finished SMALL run in `dir/run` and a file beside it that must never change.
+fn run_and_victim(dir: &Path) -> (PathBuf, PathBuf) {
+    let (_d, path) = scenario_file(SMALL);
+    let run = dir.join("run");
+    run_ok(&path, &run);
+    let victim = dir.join("precious.txt");
+    std::fs::write(&victim, "precious data\n").unwrap();
+    (run, victim)
+}
+
+/// Replaces `link` (a lock file a run left behind) with a symbolic link to `target`.
+fn plant_symlink(target: &Path, link: &Path) {
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(target, link).unwrap();
+}
+
+#[test]
+fn a_planted_writer_lock_symlink_is_refused_by_status_and_its_target_is_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, victim) = run_and_victim(dir.path());
+    let lock = run.join(".writer.lock");
+    plant_symlink(&victim, &lock);
+    let o = rlrt(&["status", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("the lock file {} is a symbolic link", lock.display()),
+            &victim.display().to_string(),
+            "remove the link",
+        ],
+    );
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".writer.lock", "is a symbolic link"]);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    // A dangling link is refused too, and its target is never created.
+    let nowhere = dir.path().join("created-through-the-link");
+    plant_symlink(&nowhere, &lock);
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".writer.lock", "is a symbolic link"]);
+    assert!(!nowhere.exists(), "the lock was opened through the link");
+}
+
+#[test]
+fn a_planted_run_lock_symlink_or_hard_link_is_refused_by_resume_and_its_target_is_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, victim) = run_and_victim(dir.path());
+    let lock = run.join(".run.lock");
+    plant_symlink(&victim, &lock);
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("the lock file {} is a symbolic link", lock.display()),
+            "remove the link",
+        ],
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    std::fs::remove_file(&lock).unwrap();
+    std::fs::hard_link(&victim, &lock).unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(&o, &[".run.lock", "has 2 hard links", "rm "]);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious data\n");
+    // Once the planted file is gone, the run resumes (it is complete: nothing to do).
+    std::fs::remove_file(&lock).unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
+
+#[test]
+fn an_unsealed_runner_json_is_refused_unless_accept_unverified_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    let runner = run.join("train/checkpoint/runner.json");
+    let sealed: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&runner).unwrap()).unwrap();
+    assert!(sealed["blake3"].is_string(), "{sealed}");
+    // The older form: the counters alone, no checksum.
+    std::fs::write(
+        &runner,
+        serde_json::to_vec_pretty(&sealed["progress"]).unwrap(),
+    )
+    .unwrap();
+    let o = rlrt(&["run", "--resume", run.to_str().unwrap()]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("{} carries no checksum", runner.display()),
+            "--accept-unverified",
+        ],
+    );
+    assert!(
+        !run.join("train/status.json").exists(),
+        "the refused resume ran the stage"
+    );
+    let o = rlrt(&[
+        "run",
+        "--resume",
+        run.to_str().unwrap(),
+        "--accept-unverified",
+    ]);
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("resuming unverified"), "{err}");
+    let rows = csv_without_time(&run.join("train/episodes.csv"));
+    assert_eq!(rows.len(), 15, "the run continued to its 15 episodes");
+    let o = rlrt(&[
+        "run",
+        "scenarios/cartpole-random.ron",
+        "--accept-unverified",
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(&o, &["--accept-unverified needs --resume RUN_DIR"]);
+}
+
+#[test]
+fn thread_counts_repetitions_and_sweeps_beyond_their_caps_are_refused_at_once() {
+    let (_d, path) = scenario_file(SMALL);
+    let p = path.to_str().unwrap();
+    let o = rlrt_with_plugin_path(
+        &plugin_dir().display().to_string(),
+        &["check", p],
+        &[("RLRT_THREADS", Path::new("100000"))],
+    );
+    assert_user_error(&o, &["RLRT_THREADS=\"100000\"", "at most", "per core"]);
+    let started = std::time::Instant::now();
+    let max = u64::MAX.to_string();
+    for reps in ["1000000000", max.as_str()] {
+        let o = rlrt(&["run", p, "--reps", reps, "--out", "/nonexistent/never"]);
+        assert_user_error(
+            &o,
+            &[&format!("--reps {reps}"), "at most 100000 repetitions"],
+        );
+        let o = rlrt(&["check", p, "--reps", reps]);
+        assert_user_error(&o, &[&format!("--reps {reps}"), "at most 100000"]);
+    }
+    let values: Vec<String> = (1..=1000).map(|i| format!("Episodes({i})")).collect();
+    let axis = format!("stages.train.budget={}", values.join(","));
+    let seeds: Vec<String> = (0..1000).map(|i| i.to_string()).collect();
+    let other = format!("stages.train.checkpoint_every={}", seeds[1..].join(","));
+    let o = rlrt(&[
+        "run",
+        p,
+        "--sweep",
+        &axis,
+        "--sweep",
+        &other,
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "more than 10000 points",
+            "1000 value(s) of stages.train.budget",
+        ],
+    );
+    let o = rlrt(&[
+        "run",
+        p,
+        "--sweep",
+        &axis,
+        "--reps",
+        "1000",
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(&o, &["1000000 tasks", "at most 100000"]);
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(60),
+        "the refusals took {:?}",
+        started.elapsed()
+    );
+}
+
+#[test]
+fn check_of_a_proc_file_reads_at_most_the_scenario_limit() {
+    let o = rlrt(&["check", "/proc/self/pagemap"]);
+    assert_user_error(
+        &o,
+        &["/proc/self/pagemap", "holds more than 16777216 bytes"],
+    );
+}
+
+const FRAMES_AND_VAE: &str = r#"
+Scenario(
+    plugins: ["carracing", "vae"],
+    env: CarRacing(actions: Paper20, variant: Paper),
+    stages: [
+        Collect(name: "frames", policy: Random, steps: 20, view: [Resize(64, 64)]),
+        Fit(name: "vae", data: "frames", model: Vae(latent: 8, batch: 8, batches: 2)),
+    ],
+)
+"#;
+
+#[test]
+fn a_huge_vae_latent_or_resize_is_a_memory_error_not_an_allocation_abort() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(&FRAMES_AND_VAE.replace("latent: 8", "latent: 100000000"));
+    let out = dir.path().join("vae");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "Vae(latent: 100000000)'s layers needs at least",
+            "is available (",
+            "fits; lower `latent`",
+        ],
+    );
+    let (_d, path) =
+        scenario_file(&FRAMES_AND_VAE.replace("Resize(64, 64)", "Resize(1000000, 1000000)"));
+    let out = dir.path().join("resize");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "Resize(1000000, 1000000)",
+            "needs at least",
+            "is available (",
+            "give Resize a smaller size",
+        ],
+    );
+}
+
+#[test]
+fn weak_errors_a_stage_name_with_a_newline_a_label_with_one_task_alone_and_render_txt() {
+    let (_d, path) = scenario_file(&SMALL.replace("name: \"train\"", "name: \"tr\\nain\""));
+    let o = rlrt(&["check", path.to_str().unwrap()]);
+    assert_user_error(&o, &["stage name \"tr\\nain\"", "control character"]);
+    let (_d, path) = scenario_file(SMALL);
+    let o = rlrt(&["report", "runs/x", "--label", "runs/x=a\nb"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("control character"), "{err}");
+    let o = rlrt(&[
+        "run",
+        path.to_str().unwrap(),
+        "--task",
+        "0",
+        "--out",
+        "/nonexistent/never",
+    ]);
+    assert_user_error(&o, &["--task 0 needs --resume RUN_DIR"]);
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("a.txt");
+    let o = rlrt(&[
+        "render",
+        path.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert_user_error(&o, &["must end in `.gif`", "a.gif"]);
+    assert!(!gif.exists());
+}
+
+#[test]
+fn status_names_a_damaged_or_missing_task_json_and_a_damaged_status_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = unfinished_dqn_run(dir.path());
+    let status = |needles: &[&str]| {
+        let o = rlrt(&["status", run.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        for n in needles {
+            assert!(out.contains(n), "status lacks `{n}`:\n{out}");
+        }
+        assert!(!out.contains("not started"), "{out}");
+    };
+    let record = run.join("task.json");
+    std::fs::write(&record, "{\"task\": 0, \"lab").unwrap();
+    status(&[
+        "failed",
+        "task.json is damaged",
+        "12/15 episodes",
+        "resume to continue",
+    ]);
+    std::fs::remove_file(&record).unwrap();
+    status(&["failed", "task.json is missing", "12/15 episodes"]);
+    std::fs::write(run.join("train/status.json"), "{\"stage\": \"tr").unwrap();
+    status(&[
+        "failed",
+        "status.json is damaged",
+        "resume to run stage `train` again",
+    ]);
+}
+
+#[test]
+fn report_names_the_seed_when_two_runs_of_the_same_seed_are_pooled() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&path, &a);
+    run_ok(&path, &b);
+    let out = dir.path().join("report");
+    let o = rlrt(&[
+        "report",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-strip",
+    ]);
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    assert!(
+        err.contains("both ran seed 5") && err.contains("not two independent ones"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_cache_entry_edited_through_a_run_directory_is_detected_and_rebuilt() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let (_d, path) = scenario_file(SMALL);
+    let p = path.to_str().unwrap();
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = rlrt_with_cache(&root(), &cache, &["run", p, "--out", out.to_str().unwrap()]);
+        let (_, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        (out.join("train/episodes.csv"), err)
+    };
+    let (first, _) = run("a");
+    let original = csv_without_time(&first);
+    let (second, err) = run("b");
+    assert!(err.contains("reused from the cache"), "{err}");
+    // Edit b's table in place: b's file is a hard link into the cache entry.
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&second)
+        .unwrap();
+    f.write_all(b"999,1,0.0,1.0\n").unwrap();
+    drop(f);
+    let (third, err) = run("c");
+    assert!(
+        err.contains("is not reused")
+            && err.contains("episodes.csv was changed after it was stored"),
+        "{err}"
+    );
+    assert!(!err.contains("reused from the cache"), "{err}");
+    assert_eq!(csv_without_time(&third), original, "c recomputed the stage");
+    let log = std::fs::read_to_string(cache.join("cache.log")).unwrap();
+    assert_eq!(log.matches(" poisoned ").count(), 1, "{log}");
+    assert_eq!(log.matches(" built ").count(), 2, "{log}");
+    // The rebuilt entry is reused again.
+    let (_, err) = run("d");
+    assert!(err.contains("reused from the cache"), "{err}");
+}
+
+#[test]
+fn a_cache_that_is_a_file_costs_the_sharing_not_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_a_folder = dir.path().join("cache-file");
+    std::fs::write(&not_a_folder, "not a folder").unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let out = dir.path().join("run");
+    let o = rlrt_with_cache(
+        &root(),
+        &not_a_folder,
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("cannot be used") && err.contains("computing the stage without it"),
+        "{err}"
+    );
+    assert!(out.join("train/status.json").exists());
+    assert_eq!(
+        std::fs::read_to_string(&not_a_folder).unwrap(),
+        "not a folder"
+    );
+}
+
+#[test]
+fn two_runs_racing_into_one_out_leave_one_whole_run_and_tell_the_other_so() {
+    let (_d, path) = scenario_file(SMALL);
+    for attempt in 0..6 {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("race");
+        let children: Vec<_> = ["1", "2"]
+            .iter()
+            .map(|seed| {
+                Command::new(env!("CARGO_BIN_EXE_rlrt"))
+                    .args(["run", path.to_str().unwrap(), "--seed", seed, "--out"])
+                    .arg(&out)
+                    .env("RLRT_CACHE", dir.path().join("cache"))
+                    .env("RLRT_PLUGIN_PATH", plugin_dir())
+                    .stdout(std::process::Stdio::piped())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        let outputs: Vec<Output> = children
+            .into_iter()
+            .map(|c| c.wait_with_output().unwrap())
+            .collect();
+        let winners: Vec<usize> = (0..2).filter(|&i| outputs[i].status.success()).collect();
+        assert_eq!(
+            winners.len(),
+            1,
+            "attempt {attempt}: {:?}",
+            outputs.iter().map(text).collect::<Vec<_>>()
+        );
+        let (winner, loser) = (winners[0], 1 - winners[0]);
+        assert_user_error(&outputs[loser], &["already holds a run"]);
+        let seed = winner + 1;
+        let ron = std::fs::read_to_string(out.join("run.ron")).unwrap();
+        assert!(
+            ron.contains(&format!("seed: {seed},")),
+            "attempt {attempt}: run.ron is not the winner's (seed {seed}):\n{ron}"
+        );
+        let meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+        assert_eq!(meta["seed"], seed as u64, "attempt {attempt}");
+        let leftovers: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+    }
+}

@@ -59,6 +59,10 @@ pub struct RunArgs {
     /// is task p × repetitions + k): what each Slurm array task runs.
     #[arg(long, value_name = "K", requires = "resume", conflicts_with_all = ["slurm", "jobs"])]
     task: Option<usize>,
+    /// With --resume: continue from a checkpoint whose `runner.json` carries no checksum (the
+    /// older, unsealed form), unverified. Without it such a checkpoint is refused.
+    #[arg(long, requires = "resume")]
+    accept_unverified: bool,
     #[command(flatten)]
     slurm: SlurmArgs,
 }
@@ -82,6 +86,21 @@ pub struct CheckArgs {
     jobs: Option<usize>,
 }
 
+/// The most repetitions a run may have: each is a folder of its own and a task of the task list,
+/// which is made in memory before the first task runs; 100 000 repetitions of even the smallest
+/// scenario are days of computing, far past any statistical need.
+pub const MAX_REPS: u64 = 100_000;
+
+/// Refuses more than [`MAX_REPS`] repetitions, naming where the number came from.
+fn check_reps(reps: u64, given: bool) -> Result<()> {
+    anyhow::ensure!(
+        reps <= MAX_REPS,
+        "{} {reps}: rlrt runs at most {MAX_REPS} repetitions (each is a folder and a task, all listed before the first runs); give fewer, e.g. --reps 25, and split a larger study into several runs",
+        if given { "--reps" } else { "the scenario's `repetitions:`" }
+    );
+    Ok(())
+}
+
 /// The folder whose run directories give the measured speeds of a time estimate.
 const RUNS_ROOT: &str = "runs";
 
@@ -98,6 +117,7 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         anyhow::ensure!(reps >= 1, "--reps must be at least 1");
         s.scenario.repetitions = reps;
     }
+    check_reps(s.scenario.repetitions, args.reps.is_some())?;
     if args.print {
         println!("{}", s.scenario.to_ron()?);
     }
@@ -212,11 +232,19 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
             anyhow::ensure!(reps >= 1, "--reps must be at least 1");
             s.scenario.repetitions = reps;
         }
+        check_reps(s.scenario.repetitions, args.reps.is_some())?;
         s.scenario.check_seeds().map_err(anyhow::Error::msg)?;
         Ok(s)
     };
     let base = configure(&args.sets)?;
     let name = base.scenario.display_name(path);
+    if let Some(out) = &args.out {
+        slurm::refuse_control(
+            "--out",
+            &out.to_string_lossy(),
+            "choose a folder name without control characters",
+        )?;
+    }
     let dir = args
         .out
         .clone()
@@ -230,6 +258,13 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
             .map(|a| sweep::parse_axis(a))
             .collect::<Result<Vec<_>>>()?;
         let points = sweep::grid(&axes)?;
+        let tasks = (points.len() as u64).saturating_mul(base.scenario.repetitions);
+        anyhow::ensure!(
+            tasks <= MAX_REPS,
+            "--sweep with {} point(s) x {} repetition(s) is {tasks} tasks; rlrt runs at most {MAX_REPS} in one run directory: sweep fewer values or give fewer --reps",
+            points.len(),
+            base.scenario.repetitions
+        );
         Some(crate::plan::SweepFile { axes, points })
     };
     let points = match &sweep {
@@ -270,17 +305,32 @@ fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
 }
 
 /// Writes a prepared run's directory: `run.ron`, `meta.json`, and with a sweep `sweep.json`
-/// and each point's `run.ron` and `meta.json`. Refuses a directory that holds anything.
+/// and each point's `run.ron` and `meta.json`. Refuses a directory that holds anything. The
+/// directory's run lock is held from before the first check to the last file written, so of two
+/// runs started into one `--out` exactly one writes it, and the other is told it holds a run.
 fn create(run: &OpenRun, base: &Session) -> Result<()> {
     let dir = &run.plan.dir;
-    anyhow::ensure!(
-        !dir.join("run.ron").exists(),
-        "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
-        dir.display(),
-        dir.display()
-    );
+    let already = || {
+        anyhow::anyhow!(
+            "{} already holds a run: use `rlrt run --resume {}` to continue it, or another --out",
+            dir.display(),
+            dir.display()
+        )
+    };
+    anyhow::ensure!(!dir.join("run.ron").exists(), already());
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let _creating = match Lock::try_acquire(&dir.join(RUN_LOCK))? {
+        Ok(lock) => lock,
+        Err(holder) => anyhow::bail!(
+            "{} already holds a run, which {} is creating or running: use `rlrt run --resume {}` to continue it once that ends, or another --out",
+            dir.display(),
+            holder.map_or("another process".into(), |h| h.to_string()),
+            dir.display()
+        ),
+    };
+    anyhow::ensure!(!dir.join("run.ron").exists(), already());
     let occupied = std::fs::read_dir(dir)
-        .map(|mut d| d.next().is_some())
+        .map(|d| d.flatten().any(|e| e.file_name() != RUN_LOCK))
         .unwrap_or(false);
     anyhow::ensure!(
         !occupied,
@@ -308,8 +358,22 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
     install_ctrl_c(stop);
 
+    // clap's `requires` does not hold these to --resume: say so instead of ignoring them.
+    if args.resume.is_none() {
+        if let Some(k) = args.task {
+            anyhow::bail!("--task {k} needs --resume RUN_DIR: it runs task {k} of an existing run directory (what a Slurm array task runs), e.g. `rlrt run --resume runs/x --task {k}`")
+        }
+        anyhow::ensure!(
+            !args.accept_unverified,
+            "--accept-unverified needs --resume RUN_DIR: it lets a resume continue from an unsealed checkpoint, and a new run has none"
+        );
+    }
     if let (Some(dir), Some(k)) = (&args.resume, args.task) {
-        return run_array_task(dir, k, args.fresh, stop);
+        return run_array_task(dir, k, args.fresh, args.accept_unverified, stop);
+    }
+    // Before anything is created: every value the Slurm script would hold.
+    if args.slurm.slurm {
+        args.slurm.validate()?;
     }
     let run = match &args.resume {
         Some(dir) => open_run(dir)?,
@@ -324,7 +388,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     if args.slurm.slurm {
         return submit(&run, &args.slurm, args.resume.is_some(), args.fresh);
     }
-    run_here(&run, args.jobs, args.fresh, stop)
+    run_here(&run, args.jobs, args.fresh, args.accept_unverified, stop)
 }
 
 /// The artifact cache of a run (`--fresh`: one that only stores).
@@ -362,6 +426,7 @@ fn run_here(
     run: &OpenRun,
     jobs: Option<usize>,
     fresh: bool,
+    accept_unverified: bool,
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let dir = &run.plan.dir;
@@ -433,6 +498,7 @@ fn run_here(
                     stop,
                     events: &bars,
                     cache: Some(&cache),
+                    accept_unverified,
                 };
                 let r = crate::task::run(
                     task,
@@ -489,6 +555,7 @@ fn run_array_task(
     dir: &Path,
     k: usize,
     fresh: bool,
+    accept_unverified: bool,
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let run = open_run(dir)?;
@@ -514,6 +581,7 @@ fn run_array_task(
         stop,
         events: &bars,
         cache: Some(&cache),
+        accept_unverified,
     };
     let statuses = crate::task::run(
         task,
@@ -650,7 +718,7 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<
         time,
         fresh,
     };
-    let text = slurm::script(&input);
+    let text = slurm::script(&input)?;
     if args.dry_run {
         eprintln!(
             "dry run: nothing was created or submitted; without --dry-run, rlrt creates {} and submits this script",

@@ -139,7 +139,30 @@ pub fn open(path: &Path, sets: &[String]) -> anyhow::Result<Session> {
         path.display(),
         meta.len()
     );
-    let original = std::fs::read_to_string(path).map_err(read_error)?;
+    // `st_size` is not the length of every file (`/proc` files say 0, or a size they never
+    // give): read in 64 KiB pieces (some `/proc` files only answer reads of whole records)
+    // until the limit is passed, whatever the size says.
+    let mut bytes = Vec::new();
+    {
+        use std::io::Read;
+        let mut file = std::fs::File::open(path).map_err(read_error)?;
+        let mut piece = vec![0u8; 64 << 10];
+        while bytes.len() as u64 <= MAX_SCENARIO_BYTES {
+            match file.read(&mut piece) {
+                Ok(0) => break,
+                Ok(n) => bytes.extend_from_slice(&piece[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(read_error(e).into()),
+            }
+        }
+    }
+    anyhow::ensure!(
+        bytes.len() as u64 <= MAX_SCENARIO_BYTES,
+        "{} holds more than {MAX_SCENARIO_BYTES} bytes; a scenario is at most that (is it the right file?)",
+        path.display()
+    );
+    let original = String::from_utf8(bytes)
+        .map_err(|e| read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
     let original = strip_bom(&original);
     let (text, applied) = overrides::apply_tracked(original, sets)
         .with_context(|| format!("applying --set to {}", path.display()))?;

@@ -54,6 +54,9 @@ pub struct RunOptions<'a> {
     pub events: &'a dyn Events,
     /// The artifact cache (with `--fresh`, one that only stores).
     pub cache: Option<&'a Cache>,
+    /// Resume from a checkpoint whose `runner.json` carries no checksum (the older, unsealed
+    /// form) instead of refusing it (`rlrt run --resume --accept-unverified`).
+    pub accept_unverified: bool,
 }
 
 /// Why a stage stopped (`status.json`).
@@ -101,8 +104,19 @@ pub fn run_repetition(
         if let (Some(cache), Some(key)) = (opts.cache, &key) {
             let mut reused = cache.restore(key, &stage_dir)?;
             if !reused {
-                claim = Some(cache.claim(key, stage.name())?);
-                reused = cache.restore(key, &stage_dir)?;
+                // A cache that cannot be claimed in (read-only, full, not a folder) costs the
+                // sharing, not the run.
+                match cache.claim(key, stage.name()) {
+                    Ok(c) => {
+                        claim = Some(c);
+                        reused = cache.restore(key, &stage_dir)?;
+                    }
+                    Err(e) => tracing::warn!(
+                        "stage `{}`: the artifact cache {} cannot be used ({e:#}); computing the stage without it (set RLRT_CACHE to a writable folder to share stages)",
+                        stage.name(),
+                        cache.root().display()
+                    ),
+                }
             }
             if reused {
                 let status = read_status(&stage_dir)?.context("cache entry without status")?;
