@@ -10,6 +10,7 @@ use rlrt_nn::kernels::conv_transpose::*;
 use rlrt_nn::kernels::geometry::ConvGeometry;
 use rlrt_nn::kernels::layout::ImageLayout;
 use rlrt_nn::kernels::linear::*;
+use rlrt_nn::Isa;
 use std::time::Instant;
 
 fn time(mut f: impl FnMut()) -> f64 {
@@ -85,13 +86,27 @@ fn main() {
             } else {
                 ImageLayout::ChannelsLast
             };
-            let f = time(|| conv2d_forward(&g, &x, xl, &w, &b, Activation::Relu, &mut y, yl));
+            let f =
+                time(|| conv2d_forward(Isa::F32, &g, &x, xl, &w, &b, Activation::Relu, &mut y, yl));
             let mut dx = vec![0f32; x.len()];
             let mut dw = vec![0f32; w.len()];
             let mut db = vec![0f32; o];
-            let bd =
-                time(|| conv2d_backward(&g, &x, xl, &w, &y, yl, Some(&mut dx), &mut dw, &mut db));
-            let bn = time(|| conv2d_backward(&g, &x, xl, &w, &y, yl, None, &mut dw, &mut db));
+            let bd = time(|| {
+                conv2d_backward(
+                    Isa::F32,
+                    &g,
+                    &x,
+                    xl,
+                    &w,
+                    &y,
+                    yl,
+                    Some(&mut dx),
+                    &mut dw,
+                    &mut db,
+                )
+            });
+            let bn =
+                time(|| conv2d_backward(Isa::F32, &g, &x, xl, &w, &y, yl, None, &mut dw, &mut db));
             println!("{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})  bwd-dx {bn:7.2} ({:5.1})", flops / f / 1e6, 2.0 * flops / bd / 1e6, flops / bn / 1e6);
             total += f + bd;
         } else {
@@ -108,13 +123,25 @@ fn main() {
                 "v.dec4" => (cl, cf),
                 _ => (cl, cl),
             };
-            let f =
-                time(|| conv_transpose2d_forward(&g, &x, xl, &w, &b, Activation::Relu, &mut y, yl));
+            let f = time(|| {
+                conv_transpose2d_forward(Isa::F32, &g, &x, xl, &w, &b, Activation::Relu, &mut y, yl)
+            });
             let mut dx = vec![0f32; x.len()];
             let mut dw = vec![0f32; w.len()];
             let mut db = vec![0f32; g.channels];
             let bd = time(|| {
-                conv_transpose2d_backward(&g, &x, xl, &w, &y, yl, Some(&mut dx), &mut dw, &mut db)
+                conv_transpose2d_backward(
+                    Isa::F32,
+                    &g,
+                    &x,
+                    xl,
+                    &w,
+                    &y,
+                    yl,
+                    Some(&mut dx),
+                    &mut dw,
+                    &mut db,
+                )
             });
             println!(
                 "{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})",
@@ -139,11 +166,11 @@ fn main() {
         let w = v(o * i);
         let b = v(o);
         let mut y = vec![0f32; n * o];
-        let f = time(|| linear_forward(&x, &w, &b, Activation::Relu, &mut y));
+        let f = time(|| linear_forward(Isa::F32, &x, &w, &b, Activation::Relu, &mut y));
         let mut dx = vec![0f32; x.len()];
         let mut dw = vec![0f32; w.len()];
         let mut db = vec![0f32; o];
-        let bd = time(|| linear_backward(&x, &w, &y, Some(&mut dx), &mut dw, &mut db));
+        let bd = time(|| linear_backward(Isa::F32, &x, &w, &y, Some(&mut dx), &mut dw, &mut db));
         println!(
             "{name:8} fwd {f:7.2} ms ({:5.1} GF/s)  bwd+dx {bd:7.2} ({:5.1})",
             flops / f / 1e6,

@@ -13,6 +13,7 @@ use std::path::Path;
 
 use dfdx::prelude::*;
 
+use crate::bf16::{Isa, Precision};
 use crate::checkpoint::Tensors;
 use crate::nets::{argmax, QNetSpec, QNetwork};
 use crate::optim::{clip_grad_norm, grad_norm, Adam, AdamConfig};
@@ -35,6 +36,10 @@ pub struct UpdateConfig {
     pub double_dqn: bool,
     /// Adam's hyper-parameters. Default: learning rate `4e-4`, PyTorch's β and ε.
     pub adam: AdamConfig,
+    /// The precision of the networks' products (forward and backward). Default
+    /// [`Precision::F32`]; under [`Precision::Bf16`] the weights, Adam, loss and targets stay
+    /// f32.
+    pub precision: Precision,
 }
 
 impl Default for UpdateConfig {
@@ -50,6 +55,7 @@ impl Default for UpdateConfig {
                 lr: 4e-4,
                 ..AdamConfig::default()
             },
+            precision: Precision::F32,
         }
     }
 }
@@ -159,7 +165,8 @@ impl DqnLearner {
             cfg.target_update_every >= 1,
             "target_update_every must be at least 1"
         );
-        let online = QNetwork::new(spec, seed)?;
+        let mut online = QNetwork::new(spec, seed)?;
+        online.set_precision(cfg.precision)?;
         let target = online.clone();
         Ok(DqnLearner {
             cfg,
@@ -184,6 +191,11 @@ impl DqnLearner {
         &self.adam
     }
 
+    /// The path the networks' products run on (see [`crate::bf16::isa_for`]).
+    pub fn isa(&self) -> Isa {
+        self.online.isa()
+    }
+
     /// Updates taken so far.
     pub fn updates(&self) -> u64 {
         self.adam.steps()
@@ -194,6 +206,10 @@ impl DqnLearner {
         self.check(&batch)?;
         let c = self.cfg;
         self.adam.cfg = c.adam;
+        if c.precision != self.online.precision() {
+            self.online.set_precision(c.precision)?;
+            self.target.set_precision(c.precision)?;
+        }
 
         // 1. Q(s, ·) on the online network's tape, and beside it (sharing the worker threads) the
         //    values on s' without gradient: Q_target(s', ·), and Q_online(s', ·) for double DQN.

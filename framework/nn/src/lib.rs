@@ -15,6 +15,7 @@
 //! Everything is deterministic for a given thread count ([`threads`]).
 
 pub mod bench;
+pub mod bf16;
 pub mod checkpoint;
 pub mod dqn;
 pub mod float;
@@ -25,6 +26,7 @@ pub mod optim;
 pub mod param;
 pub mod threads;
 
+pub use bf16::{Isa, Precision};
 pub use checkpoint::Tensors;
 pub use dfdx;
 pub use dqn::{DqnBatch, DqnLearner, UpdateConfig, UpdateStats};

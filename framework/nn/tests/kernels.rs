@@ -9,6 +9,7 @@ use rlrt_nn::kernels::geometry::ConvGeometry;
 use rlrt_nn::kernels::layout::{transpose_images, ImageLayout};
 use rlrt_nn::kernels::linear::linear_forward;
 use rlrt_nn::Activation;
+use rlrt_nn::Isa;
 
 /// (channels, height, width, out_channels, kernel, stride, padding, batch)
 type Geometry = (usize, usize, usize, usize, usize, usize, usize, usize);
@@ -54,6 +55,7 @@ fn conv2d_matches_direct_convolution_in_every_layout() {
                 let xl = in_layout(&x, c, h * w, x_layout);
                 let mut y = vec![0.0; n * o * g.positions()];
                 conv2d_forward(
+                    Isa::F32,
                     &g,
                     &xl,
                     x_layout,
@@ -100,6 +102,7 @@ fn first_layer_convolutions_match_in_f32() {
             let mut y = vec![0f32; n * 32 * g.positions()];
             let cf = ImageLayout::ChannelsFirst;
             conv2d_forward(
+                Isa::F32,
                 &g,
                 &x32,
                 cf,
@@ -173,7 +176,7 @@ fn conv2d_backward_is_the_adjoint_in_every_layout() {
                 );
                 let forward = |x: &[f64], wt: &[f64], y: &mut [f64]| {
                     let id = Activation::Identity;
-                    conv2d_forward(&g, x, x_layout, wt, &zero_bias, id, y, y_layout)
+                    conv2d_forward(Isa::F32, &g, x, x_layout, wt, &zero_bias, id, y, y_layout)
                 };
                 let backward = |x: &[f64],
                                 wt: &[f64],
@@ -181,7 +184,18 @@ fn conv2d_backward_is_the_adjoint_in_every_layout() {
                                 dx: &mut [f64],
                                 dw: &mut [f64],
                                 db: &mut [f64]| {
-                    conv2d_backward(&g, x, x_layout, wt, dy, y_layout, Some(dx), dw, db)
+                    conv2d_backward(
+                        Isa::F32,
+                        &g,
+                        x,
+                        x_layout,
+                        wt,
+                        dy,
+                        y_layout,
+                        Some(dx),
+                        dw,
+                        db,
+                    )
                 };
                 assert_adjoint(&what, sizes, forward, backward, &mut r);
             }
@@ -221,6 +235,7 @@ fn conv_transpose2d_matches_direct_transposed_convolution_in_every_layout() {
                 let xl = in_layout(&x, ci, h * w, x_layout);
                 let mut y = vec![0.0; n * g.input_len()];
                 conv_transpose2d_forward(
+                    Isa::F32,
                     &g,
                     &xl,
                     x_layout,
@@ -258,7 +273,17 @@ fn conv_transpose2d_backward_is_the_adjoint_in_every_layout() {
                 let sizes = (n * ci * h * w, ci * g.patch_len(), n * g.input_len(), o);
                 let forward = |x: &[f64], wt: &[f64], y: &mut [f64]| {
                     let id = Activation::Identity;
-                    conv_transpose2d_forward(&g, x, x_layout, wt, &zero_bias, id, y, y_layout)
+                    conv_transpose2d_forward(
+                        Isa::F32,
+                        &g,
+                        x,
+                        x_layout,
+                        wt,
+                        &zero_bias,
+                        id,
+                        y,
+                        y_layout,
+                    )
                 };
                 let backward = |x: &[f64],
                                 wt: &[f64],
@@ -266,7 +291,18 @@ fn conv_transpose2d_backward_is_the_adjoint_in_every_layout() {
                                 dx: &mut [f64],
                                 dw: &mut [f64],
                                 db: &mut [f64]| {
-                    conv_transpose2d_backward(&g, x, x_layout, wt, dy, y_layout, Some(dx), dw, db)
+                    conv_transpose2d_backward(
+                        Isa::F32,
+                        &g,
+                        x,
+                        x_layout,
+                        wt,
+                        dy,
+                        y_layout,
+                        Some(dx),
+                        dw,
+                        db,
+                    )
                 };
                 assert_adjoint(&what, sizes, forward, backward, &mut r);
             }
@@ -282,7 +318,7 @@ fn linear_matches_direct_product_and_fused_relu() {
         let w = random(out * inp, &mut r);
         let b = random(out, &mut r);
         let mut y = vec![0.0; n * out];
-        linear_forward(&x, &w, &b, Activation::Relu, &mut y);
+        linear_forward(Isa::F32, &x, &w, &b, Activation::Relu, &mut y);
         let mut expected = vec![0.0; n * out];
         for i in 0..n {
             for o in 0..out {

@@ -16,11 +16,12 @@
 use std::borrow::Cow;
 
 use super::activation::Activation;
-use super::gemm::{matmul, Layout};
+use super::gemm::{matmul_on, Layout};
 use super::geometry::ConvGeometry;
 use super::im2row::{patch_order, row2im};
 use super::layout::{transpose, transpose_images, ImageLayout};
 use super::space_to_depth::PatchSource;
+use crate::bf16::Isa;
 use crate::float::Float;
 use crate::threads;
 
@@ -79,8 +80,12 @@ fn transposed_patch_weight<E: Float>(g: &ConvGeometry, source: &PatchSource, w: 
 ///
 /// `x`: `n` images of `C × H × W` in `x_layout`; `w`: `O × C × k × k`; `b`: `O`; `y`: `n` images
 /// of `O × out_h × out_w` in `y_layout`.
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv2d_forward<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     x: &[E],
     x_layout: ImageLayout,
@@ -105,13 +110,14 @@ pub fn conv2d_forward<E: Float>(
             Layout::col_major(kp),
         )
     };
-    forward_rows(g, &source, x, (&wt, wt_layout), b, act, y, y_layout);
+    forward_rows(isa, g, &source, x, (&wt, wt_layout), b, act, y, y_layout);
 }
 
 /// The forward pass on the patch rows of `x` (cut by `source`): `out = patches · W'ᵀ`, with `W'ᵀ` (`kp × O`) given
 /// as a slice and its layout.
 #[allow(clippy::too_many_arguments)]
 fn forward_rows<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     source: &PatchSource,
     x: &[E],
@@ -149,7 +155,8 @@ fn forward_rows<E: Float>(
             let p = &mut patches[..m * kp];
             cutter.cut(r0..r0 + m, p);
             // out (m × o) = patches (m × kp) · W'ᵀ (kp × o)
-            matmul(
+            matmul_on(
+                isa,
                 (m, o, kp),
                 out,
                 Layout::row_major(o),
@@ -172,8 +179,12 @@ fn forward_rows<E: Float>(
 
 /// Gradients of [`conv2d_forward`] (before its activation): given `dy` (in `dy_layout`), adds
 /// `∂/∂w` into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` (in `x_layout`) into `dx` when given.
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv2d_backward<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     x: &[E],
     x_layout: ImageLayout,
@@ -190,7 +201,7 @@ pub fn conv2d_backward<E: Float>(
     assert_eq!(dw.len(), o * g.patch_len());
     let rows = as_rows(dy, dy_layout, o, g.positions());
     let data = dx.map(|dx| (w, dx, x_layout));
-    let dbt = backward_rows(g, n, o, &rows, Some((x, x_layout, dw)), data);
+    let dbt = backward_rows(isa, g, n, o, &rows, Some((x, x_layout, dw)), data);
     add_into(db, &dbt);
 }
 
@@ -218,6 +229,7 @@ pub(super) fn as_rows<E: Float>(
 /// `data` (the weight in PyTorch order, the input gradient to write, and its layout), writes the
 /// input gradient. A transposed convolution's forward pass is the second alone.
 pub(super) fn backward_rows<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     n: usize,
     o: usize,
@@ -268,7 +280,8 @@ pub(super) fn backward_rows<E: Float>(
                     cutter.cut(i0 * pos..i0 * pos + m, p);
                     if transposed {
                         // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
-                        matmul(
+                        matmul_on(
+                            isa,
                             (kp, o, m),
                             &mut pdw,
                             Layout::row_major(o),
@@ -280,7 +293,8 @@ pub(super) fn backward_rows<E: Float>(
                         );
                     } else {
                         // dW' (o × kp) += dYᵀ (o × m) · patches (m × kp)
-                        matmul(
+                        matmul_on(
+                            isa,
                             (o, kp, m),
                             &mut pdw,
                             Layout::row_major(kp),
@@ -294,7 +308,8 @@ pub(super) fn backward_rows<E: Float>(
                 }
                 if let (Some(dx), Some(wp)) = (dx.as_deref_mut(), wp.as_deref()) {
                     // dP (m × kp) = dY (m × o) · W' (o × kp), reusing the patch buffer
-                    matmul(
+                    matmul_on(
+                        isa,
                         (m, kp, o),
                         p,
                         Layout::row_major(kp),

@@ -11,6 +11,7 @@ use super::activation::Activation;
 use super::conv::{add_into, as_rows, backward_rows, conv2d_forward, MANY_POSITIONS};
 use super::geometry::ConvGeometry;
 use super::layout::{transpose_images, ImageLayout};
+use crate::bf16::Isa;
 use crate::float::Float;
 use crate::threads;
 
@@ -20,8 +21,12 @@ use crate::threads;
 /// `g.channels × g.height × g.width` is the output image (`O × H' × W'`), `g.out_h × g.out_w` the
 /// input's spatial size. `x`: `n` images of `I × g.out_h × g.out_w` in `x_layout`; `w`:
 /// `I × O × k × k`; `b`: `O`; `y`: `n` images of `O × H' × W'` in `y_layout`.
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_transpose2d_forward<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     x: &[E],
     x_layout: ImageLayout,
@@ -45,6 +50,7 @@ pub fn conv_transpose2d_forward<E: Float>(
         // (With few positions, rearranging the large weight for that would cost more.)
         let mut last = vec![E::ZERO; y.len()];
         backward_rows(
+            isa,
             g,
             n,
             ci,
@@ -54,7 +60,7 @@ pub fn conv_transpose2d_forward<E: Float>(
         );
         transpose_images(&last, g.height * g.width, o, y);
     } else {
-        backward_rows(g, n, ci, &rows, None, Some((w, &mut *y, y_layout)));
+        backward_rows(isa, g, n, ci, &rows, None, Some((w, &mut *y, y_layout)));
     }
     let ranges = threads::ranges(n, threads::num_threads());
     let parts = threads::split_mut(y, &ranges, g.input_len());
@@ -81,8 +87,12 @@ pub fn conv_transpose2d_forward<E: Float>(
 /// Gradients of [`conv_transpose2d_forward`] (before its activation): given `dy` (in
 /// `y_layout`), adds `∂/∂w` into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` (in `x_layout`) into
 /// `dx` when it is given.
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_transpose2d_backward<E: Float>(
+    isa: Isa,
     g: &ConvGeometry,
     x: &[E],
     x_layout: ImageLayout,
@@ -120,12 +130,13 @@ pub fn conv_transpose2d_backward<E: Float>(
     // dW: the adjoint convolution's weight gradient, with dy as its image and x as its output
     // gradient.
     let x_rows = as_rows(x, x_layout, ci, pos);
-    backward_rows(g, n, ci, &x_rows, Some((dy, y_layout, dw)), None);
+    backward_rows(isa, g, n, ci, &x_rows, Some((dy, y_layout, dw)), None);
     // dx: the adjoint convolution of dy.
     if let Some(dx) = dx {
         assert_eq!(dx.len(), x.len());
         let zero = vec![E::ZERO; ci];
         conv2d_forward(
+            isa,
             g,
             dy,
             y_layout,

@@ -3,6 +3,8 @@
 //! `gemm` is layout-sensitive: a row-major destination with a column-major right operand runs at
 //! about half speed, so callers pick the orientation (`C` or `Cᵀ`) that avoids it.
 
+use crate::bf16::gemm::matmul_bf16;
+use crate::bf16::Isa;
 use crate::float::Float;
 
 /// How a matrix lies in its slice: element `(i, j)` is at `i * row_stride + j * col_stride`.
@@ -40,11 +42,41 @@ impl Layout {
     }
 }
 
-/// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)`, single-threaded (callers split the work).
-///
-/// With `accumulate` false, `dst` is overwritten. Panics if a slice is too short for its layout.
+/// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)` in f32 (or f64), single-threaded (callers split
+/// the work): [`matmul_on`] with [`Isa::F32`].
 #[allow(clippy::too_many_arguments)]
 pub fn matmul<E: Float>(
+    dims: (usize, usize, usize),
+    dst: &mut [E],
+    dst_layout: Layout,
+    accumulate: bool,
+    lhs: &[E],
+    lhs_layout: Layout,
+    rhs: &[E],
+    rhs_layout: Layout,
+) {
+    matmul_on(
+        Isa::F32,
+        dims,
+        dst,
+        dst_layout,
+        accumulate,
+        lhs,
+        lhs_layout,
+        rhs,
+        rhs_layout,
+    )
+}
+
+/// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)` on the product path `isa`, single-threaded
+/// (callers split the work): [`Isa::F32`] on the `gemm` crate in the element type; a bf16 path
+/// with bf16 operands and f32 accumulation ([`crate::bf16`]), for `f32` elements only.
+///
+/// With `accumulate` false, `dst` is overwritten. Panics if a slice is too short for its layout,
+/// or on a bf16 path with elements other than `f32` (layers refuse that configuration).
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_on<E: Float>(
+    isa: Isa,
     (m, n, k): (usize, usize, usize),
     dst: &mut [E],
     dst_layout: Layout,
@@ -78,6 +110,24 @@ pub fn matmul<E: Float>(
             }
         }
         return;
+    }
+    if isa.is_bf16() {
+        let (Some(dst), Some(lhs), Some(rhs)) =
+            (E::as_f32_mut(dst), E::as_f32(lhs), E::as_f32(rhs))
+        else {
+            panic!("bf16 products take f32 elements");
+        };
+        return matmul_bf16(
+            isa,
+            (m, n, k),
+            dst,
+            dst_layout,
+            accumulate,
+            lhs,
+            lhs_layout,
+            rhs,
+            rhs_layout,
+        );
     }
     // SAFETY: the asserts above keep every element the product touches inside the slices, and
     // `dst` is borrowed mutably so it cannot alias `lhs` or `rhs`.

@@ -5,8 +5,9 @@
 //! batch, so no partial sums are needed.
 
 use super::activation::Activation;
-use super::gemm::{matmul, Layout};
+use super::gemm::{matmul_on, Layout};
 use super::layout::transpose;
+use crate::bf16::Isa;
 use crate::float::Float;
 use crate::threads;
 
@@ -18,7 +19,10 @@ const TRANSPOSED_FROM: usize = 1 << 20;
 const SPLIT_FEATURES_BELOW: usize = 4;
 
 /// `y (n × out) = act(x (n × in) · wᵀ + b)`, with `w` of shape `out × in`.
-pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &mut [E]) {
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
+pub fn linear_forward<E: Float>(isa: Isa, x: &[E], w: &[E], b: &[E], act: Activation, y: &mut [E]) {
     let out = b.len();
     let inp = w.len() / out.max(1);
     assert_eq!(w.len(), out * inp);
@@ -36,7 +40,8 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
             threads::map(ranges.into_iter().zip(parts).collect(), |(range, yp)| {
                 let wp = &w[range.start * inp..range.end * inp];
                 // ypᵀ (f × 1) = wp (f × in) · xrᵀ (in × 1)
-                matmul(
+                matmul_on(
+                    isa,
                     (range.len(), 1, inp),
                     yp,
                     Layout::col_major(range.len()),
@@ -64,7 +69,8 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
             // save. (This is also the orientation of the batch-1 path, so small networks give
             // the same values one observation at a time as in a batch.)
             // ypᵀ (out × rows) = w (out × in) · xpᵀ (in × rows)
-            matmul(
+            matmul_on(
+                isa,
                 (out, rows, inp),
                 yp,
                 Layout::col_major(out),
@@ -80,7 +86,8 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
             let mut xt = vec![E::ZERO; rows * inp];
             transpose(xp, rows, inp, &mut xt);
             let mut yt = vec![E::ZERO; out * rows];
-            matmul(
+            matmul_on(
+                isa,
                 (out, rows, inp),
                 &mut yt,
                 Layout::row_major(rows),
@@ -101,7 +108,11 @@ pub fn linear_forward<E: Float>(x: &[E], w: &[E], b: &[E], act: Activation, y: &
 
 /// Gradients of [`linear_forward`] (before its activation): given `dy` (`n × out`), adds `∂/∂w`
 /// into `dw`, `∂/∂b` into `db`, and writes `∂/∂x` into `dx` when it is given.
+///
+/// Every matrix product runs on `isa` ([`Isa::F32`], or a bf16 path: both operands rounded to
+/// bf16, f32 accumulation; see [`crate::bf16`]).
 pub fn linear_backward<E: Float>(
+    isa: Isa,
     x: &[E],
     w: &[E],
     dy: &[E],
@@ -122,7 +133,8 @@ pub fn linear_backward<E: Float>(
         threads::map(ranges.into_iter().zip(parts).collect(), |(range, dxp)| {
             let dyp = &dy[range.start * out..range.end * out];
             // dxpᵀ (in × rows) = wᵀ (in × out) · dypᵀ (out × rows)
-            matmul(
+            matmul_on(
+                isa,
                 (inp, range.len(), out),
                 dxp,
                 Layout::col_major(inp),
@@ -144,7 +156,8 @@ pub fn linear_backward<E: Float>(
     threads::map(items, |(range, (dwp, dbp))| {
         // dwp (f × in) += dyᵀ[range] (f × n) · x (n × in)
         let dy_cols = &dy[range.start..];
-        matmul(
+        matmul_on(
+            isa,
             (range.len(), inp, n),
             dwp,
             Layout::row_major(inp),

@@ -4,6 +4,7 @@ use std::sync::{Arc, Mutex};
 
 use rand::Rng;
 
+use crate::bf16::Isa;
 use crate::float::Float;
 use crate::kernels::activation::Activation;
 use crate::kernels::conv::{conv2d_backward, conv2d_forward, MANY_POSITIONS};
@@ -99,11 +100,12 @@ impl Operation {
         w[1..].iter().product()
     }
 
-    /// `y = act(op(x))` for `n` samples with the given weight and bias; images of a convolution
-    /// in the given (input, output) layouts (a `Linear` ignores them).
+    /// `y = act(op(x))` for `n` samples with the given weight and bias, products on `isa`;
+    /// images of a convolution in the given (input, output) layouts (a `Linear` ignores them).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward<E: Float>(
         &self,
+        isa: Isa,
         act: Activation,
         (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
@@ -113,12 +115,12 @@ impl Operation {
     ) {
         match *self {
             Operation::Conv2d { geometry, .. } => {
-                conv2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
+                conv2d_forward(isa, &geometry, x, x_layout, w, b, act, y, y_layout)
             }
             Operation::ConvTranspose2d { geometry, .. } => {
-                conv_transpose2d_forward(&geometry, x, x_layout, w, b, act, y, y_layout)
+                conv_transpose2d_forward(isa, &geometry, x, x_layout, w, b, act, y, y_layout)
             }
-            Operation::Linear { .. } => linear_forward(x, w, b, act, y),
+            Operation::Linear { .. } => linear_forward(isa, x, w, b, act, y),
         }
     }
 
@@ -140,10 +142,11 @@ impl Operation {
         }
     }
 
-    /// Gradients of `op` (before the activation), see the kernels.
+    /// Gradients of `op` (before the activation), products on `isa`, see the kernels.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn backward<E: Float>(
         &self,
+        isa: Isa,
         (x_layout, y_layout): (ImageLayout, ImageLayout),
         w: &[E],
         x: &[E],
@@ -154,12 +157,12 @@ impl Operation {
     ) {
         match *self {
             Operation::Conv2d { geometry, .. } => {
-                conv2d_backward(&geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
+                conv2d_backward(isa, &geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
             }
             Operation::ConvTranspose2d { geometry, .. } => {
-                conv_transpose2d_backward(&geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
+                conv_transpose2d_backward(isa, &geometry, x, x_layout, w, dy, y_layout, dx, dw, db)
             }
-            Operation::Linear { .. } => linear_backward(x, w, dy, dx, dw, db),
+            Operation::Linear { .. } => linear_backward(isa, x, w, dy, dx, dw, db),
         }
     }
 }
@@ -174,6 +177,8 @@ pub struct Layer<E> {
     /// Layouts of the input and output images: channels-first, except between two convolutions
     /// of a [`crate::Sequential`] (see [`crate::kernels::layout`]).
     layouts: (ImageLayout, ImageLayout),
+    /// The path the forward and backward products run on ([`Isa::F32`] unless set).
+    isa: Isa,
 }
 
 impl<E: Float> Layer<E> {
@@ -190,7 +195,32 @@ impl<E: Float> Layer<E> {
             weight,
             bias,
             layouts: Default::default(),
+            isa: Isa::F32,
         }
+    }
+
+    /// The path this layer's products run on.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Runs this layer's products, forward and backward, on `isa` (see [`crate::bf16`]): the
+    /// bf16 paths round both operands of every product to bf16 — forward `x · wᵀ` (patches ·
+    /// weight for a convolution), backward `dy · w` (input gradient) and `dyᵀ · x` (weight
+    /// gradient) — and accumulate in f32; bias, activation and all sums of partial gradients
+    /// stay f32. Fails for a bf16 path with elements other than `f32`, or for
+    /// [`Isa::Avx512Bf16`] on a CPU without it.
+    pub fn set_isa(&mut self, isa: Isa) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            !isa.is_bf16() || E::as_f32(&[]).is_some(),
+            "bf16 products take f32 layers"
+        );
+        anyhow::ensure!(
+            isa != Isa::Avx512Bf16 || crate::bf16::has_avx512bf16(),
+            "this CPU has no AVX512-BF16 instructions"
+        );
+        self.isa = isa;
+        Ok(())
     }
 
     /// The operation.
@@ -253,6 +283,7 @@ impl<E: Float> Layer<E> {
         );
         let mut y = vec![E::ZERO; n * self.op.out_len()];
         self.op.forward(
+            self.isa,
             self.act,
             self.layouts,
             self.weight.value(),
@@ -269,6 +300,7 @@ impl<E: Float> Layer<E> {
             op: self.op,
             act: self.act,
             layouts: self.layouts,
+            isa: self.isa,
             weight: self.weight.shared_value(),
             dw: self.weight.shared_grad(),
             db: self.bias.shared_grad(),
@@ -281,6 +313,7 @@ pub(crate) struct BackwardHandle<E> {
     op: Operation,
     act: Activation,
     layouts: (ImageLayout, ImageLayout),
+    isa: Isa,
     weight: Arc<Vec<E>>,
     dw: Arc<Mutex<Vec<E>>>,
     db: Arc<Mutex<Vec<E>>>,
@@ -301,6 +334,7 @@ impl<E: Float> BackwardHandle<E> {
         let mut dw = self.dw.lock().unwrap_or_else(|e| e.into_inner());
         let mut db = self.db.lock().unwrap_or_else(|e| e.into_inner());
         self.op.backward(
+            self.isa,
             self.layouts,
             &self.weight,
             x,

@@ -7,6 +7,7 @@ use dfdx::prelude::*;
 
 use super::autograd;
 use super::layer::Layer;
+use crate::bf16::Isa;
 use crate::float::Float;
 use crate::kernels::layout::ImageLayout;
 use crate::param::Param;
@@ -64,6 +65,17 @@ impl<E: Float> Sequential<E> {
     /// The layers.
     pub fn layers(&self) -> &[Layer<E>] {
         &self.layers
+    }
+
+    /// Runs every layer's products on `isa` ([`Layer::set_isa`]).
+    pub fn set_isa(&mut self, isa: Isa) -> anyhow::Result<()> {
+        self.layers.iter_mut().try_for_each(|l| l.set_isa(isa))
+    }
+
+    /// The path the layers' products run on (the first layer's; [`Sequential::set_isa`] sets
+    /// all alike).
+    pub fn isa(&self) -> Isa {
+        self.layers[0].isa()
     }
 
     /// All parameters, layer by layer (`weight` then `bias`).

@@ -6,6 +6,7 @@ use dfdx::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::bf16::{Isa, Precision};
 use crate::checkpoint::Tensors;
 use crate::kernels::activation::Activation;
 use crate::layers::{Conv2d, Layer, Linear, Sequential};
@@ -144,6 +145,7 @@ impl QNetSpec {
 pub struct QNetwork {
     spec: QNetSpec,
     net: Sequential<f32>,
+    precision: Precision,
 }
 
 impl QNetwork {
@@ -152,7 +154,28 @@ impl QNetwork {
         Ok(QNetwork {
             spec: spec.clone(),
             net: spec.build(seed)?,
+            precision: Precision::F32,
         })
+    }
+
+    /// Runs the products of every layer, forward and backward, in `precision` on the path
+    /// [`crate::bf16::isa_for`] picks (an error for a forced path this CPU lacks, or a bad
+    /// `RLRT_NN_ISA`). Parameters stay f32 either way.
+    pub fn set_precision(&mut self, precision: Precision) -> anyhow::Result<()> {
+        let isa = crate::bf16::isa_for(precision)?;
+        self.net.set_isa(isa)?;
+        self.precision = precision;
+        Ok(())
+    }
+
+    /// The precision of the products ([`Precision::F32`] unless set).
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// The path the products run on (its [`Isa::name`] is what reports show).
+    pub fn isa(&self) -> Isa {
+        self.net.isa()
     }
 
     /// The architecture.

@@ -11,6 +11,7 @@ use dfdx::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::bf16::{Isa, Precision};
 use crate::checkpoint::Tensors;
 use crate::kernels::activation::Activation;
 use crate::layers::{Conv2d, ConvTranspose2d, Layer, Linear, Sequential};
@@ -39,6 +40,7 @@ pub struct Vae {
     latent: usize,
     encoder: Sequential<f32>,
     decoder: Sequential<f32>,
+    precision: Precision,
 }
 
 const ENCODER_HEAD: &str = "encoder.fc";
@@ -109,7 +111,29 @@ impl Vae {
             latent,
             encoder,
             decoder,
+            precision: Precision::F32,
         })
+    }
+
+    /// Runs the products of every layer of encoder and decoder, forward and backward, in
+    /// `precision` on the path [`crate::bf16::isa_for`] picks (an error for a forced path this
+    /// CPU lacks, or a bad `RLRT_NN_ISA`). Parameters, the loss and Adam stay f32.
+    pub fn set_precision(&mut self, precision: Precision) -> anyhow::Result<()> {
+        let isa = crate::bf16::isa_for(precision)?;
+        self.encoder.set_isa(isa)?;
+        self.decoder.set_isa(isa)?;
+        self.precision = precision;
+        Ok(())
+    }
+
+    /// The precision of the products ([`Precision::F32`] unless set).
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// The path the products run on (its [`Isa::name`] is what reports show).
+    pub fn isa(&self) -> Isa {
+        self.encoder.isa()
     }
 
     /// Latent dimensions.
