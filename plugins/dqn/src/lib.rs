@@ -21,7 +21,7 @@ pub mod footprint;
 pub mod replay;
 
 use rlrt_core::prelude::*;
-use rlrt_nn::{AdamConfig, UpdateConfig};
+use rlrt_nn::{AdamConfig, Precision, UpdateConfig};
 
 pub use agent::DqnAgent;
 pub use replay::ReplayBuffer;
@@ -77,6 +77,15 @@ pub struct DqnConfig {
     /// The network whose `max_a Q(s, a)` the agent gives as its state value `V(s)` (what a
     /// shaper such as LPSA reads from a trained agent). Default `Online` (the paper does not say).
     pub values_from: ValueNetwork,
+    /// What the networks' matrix products compute with: `F32` (default) or `Bf16`. Under
+    /// `Bf16` every product of the convolutions and linear layers — forward `x · wᵀ`, backward
+    /// input gradient `dy · w` and weight gradient `dyᵀ · x`, as under PyTorch's bf16 autocast
+    /// — takes bf16 operands and accumulates in f32; master weights, Adam, the Huber loss, the
+    /// TD targets, bias and gradient sums, the replay buffer and the observations stay f32.
+    /// On a CPU with AVX512-BF16 the products run on it; elsewhere an exact emulator gives the
+    /// same bits, slower than `F32` (one warning says so). `RLRT_NN_ISA` forces a path
+    /// (`f32`, `emulated`, `avx512bf16`; see the book's performance chapter).
+    pub precision: Precision,
 }
 
 /// Which of the DQN's two networks gives state values `V(s) = max_a Q(s, a)`.
@@ -111,6 +120,7 @@ impl Default for DqnConfig {
             dedup_frames: true,
             log_every: 100,
             values_from: ValueNetwork::Online,
+            precision: Precision::F32,
         }
     }
 }
@@ -130,6 +140,7 @@ impl DqnConfig {
                 eps: self.adam_eps as f32,
                 ..AdamConfig::default()
             },
+            precision: self.precision,
         }
     }
 }
@@ -250,5 +261,11 @@ mod tests {
         );
         assert_eq!((u.max_grad_norm, u.double_dqn), (None, true));
         assert_eq!((u.adam.lr, u.adam.eps), (1e-3, 1e-6));
+        assert_eq!(u.precision, Precision::F32);
+        let bf16 = DqnConfig {
+            precision: Precision::Bf16,
+            ..DqnConfig::default()
+        };
+        assert_eq!(bf16.update_config().precision, Precision::Bf16);
     }
 }

@@ -196,3 +196,13 @@ fn the_cartpole_scenario_agent_parses_and_validates() {
     cfg.validate().unwrap();
     assert_eq!(cfg.gamma, 0.99);
 }
+
+#[test]
+fn precision_defaults_to_f32_and_parses_bf16() {
+    assert_eq!(DqnConfig::default().precision, rlrt_nn::Precision::F32);
+    let c = parse("Dqn(precision: Bf16)").unwrap();
+    assert_eq!(c.precision, rlrt_nn::Precision::Bf16);
+    assert_eq!(c.update_config().precision, rlrt_nn::Precision::Bf16);
+    let err = parse("Dqn(precision: Fp8)").unwrap_err().to_string();
+    assert!(err.contains("Fp8"), "{err}");
+}

@@ -56,6 +56,12 @@ impl VaeAbstraction {
         Ok(VaeAbstraction::new(vae))
     }
 
+    /// The same abstraction with its products in `precision` (see [`Vae::set_precision`]).
+    pub fn with_precision(mut self, precision: rlrt_nn::Precision) -> Result<VaeAbstraction> {
+        self.vae.set_precision(precision)?;
+        Ok(self)
+    }
+
     /// The network.
     pub fn vae(&self) -> &Vae {
         &self.vae

@@ -55,6 +55,7 @@ pub fn train(
     mut log: Option<&mut MetricsTable>,
 ) -> Result<(Vae, Vec<VaeLoss>)> {
     let mut vae = Vae::new(cfg.latent, seed)?;
+    vae.set_precision(cfg.precision)?;
     let mut adam = Adam::new(AdamConfig {
         lr: cfg.learning_rate as f32,
         ..AdamConfig::default()

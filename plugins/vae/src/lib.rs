@@ -18,6 +18,7 @@ pub mod fit;
 pub mod image;
 
 use rlrt_core::{AbstractionConfig, BuildContext, FitContext, Registrar, Validate};
+use rlrt_nn::Precision;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -54,6 +55,14 @@ pub struct VaeConfig {
     /// a deterministic potential) or `Sample` (μ + σ·ε, seeded by the stage that uses it).
     /// The paper does not say.
     pub encode: Encoding,
+    /// What the VAE's matrix products compute with, in `fit` and when encoding: `F32`
+    /// (default) or `Bf16`. Under `Bf16` every product of the convolutions, transposed
+    /// convolutions and linear layers — forward `x · wᵀ`, backward input gradient `dy · w` and
+    /// weight gradient `dyᵀ · x`, as under PyTorch's bf16 autocast — takes bf16 operands and
+    /// accumulates in f32; master weights, Adam, the loss, bias and gradient sums stay f32. On
+    /// a CPU with AVX512-BF16 the products run on it; elsewhere an exact emulator gives the
+    /// same bits, slower than `F32` (one warning says so). `RLRT_NN_ISA` forces a path.
+    pub precision: Precision,
 }
 
 /// What a VAE abstraction returns for a frame.
@@ -78,6 +87,7 @@ impl Default for VaeConfig {
             preview: 8,
             log_every: 10,
             encode: Encoding::Mean,
+            precision: Precision::F32,
         }
     }
 }
@@ -128,7 +138,8 @@ impl AbstractionConfig for VaeConfig {
         dir: &Path,
         ctx: &BuildContext<'_>,
     ) -> rlrt_core::Result<Box<dyn rlrt_core::Abstraction>> {
-        let vae = VaeAbstraction::load(&dir.join(CHECKPOINT), self.latent)?;
+        let vae = VaeAbstraction::load(&dir.join(CHECKPOINT), self.latent)?
+            .with_precision(self.precision)?;
         Ok(Box::new(match self.encode {
             Encoding::Mean => vae,
             Encoding::Sample => vae.sampling(ctx.seed),
