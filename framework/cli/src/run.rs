@@ -290,7 +290,14 @@ fn create(run: &OpenRun, base: &Session) -> Result<()> {
     let write = |dir: &Path, s: &Session| -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
-        let meta = rundir::meta_json(s.scenario.seed, &run.scenario_file, &s.plugins);
+        let mut meta = rundir::meta_json(s.scenario.seed, &run.scenario_file, &s.plugins);
+        // The path networks of `precision: Bf16` run on here (a function of the CPU and
+        // RLRT_NN_ISA only, so the plugins' copies of rlrt-nn choose the same).
+        meta["nn_bf16_isa"] = match rlrt_nn::bf16::isa_for(rlrt_nn::Precision::Bf16) {
+            Ok(isa) => isa.name().into(),
+            Err(e) => format!("error: {e}").into(),
+        };
+        meta["rlrt_nn_isa"] = std::env::var(rlrt_nn::bf16::ISA_ENV).ok().into();
         rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)
     };
     write(dir, base)?;

@@ -15,6 +15,12 @@
 //! clipping at norm 10, Adam, soft update τ = 0.01; the agent's greedy action for one observation
 //! ([`QNetwork::q_values`] and [`argmax`]); the World Models VAE with latent 128 on
 //! `3 × 64 × 64` (loss Σ(x̂ − x)² + KL, Adam).
+//!
+//! Where the products of [`Precision::Bf16`] run on AVX512-BF16 ([`crate::bf16::isa_for`]), the
+//! two train steps are also measured with `precision: Bf16` in the same rounds, as
+//! `<workload>_bf16_ms` records whose reference is PyTorch's bf16 autocast + `channels_last`.
+//! Elsewhere one line on stderr says why those records are missing (an emulated bf16 step
+//! measures the emulator, not bf16 hardware).
 
 use std::process::Command;
 use std::time::Instant;
@@ -22,6 +28,7 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::bf16::{isa_for, Isa, Precision};
 use crate::dqn::{DqnBatch, DqnLearner, UpdateConfig};
 use crate::nets::{argmax, standard_normal, QNetSpec, QNetwork, Vae};
 use crate::optim::{Adam, AdamConfig};
@@ -222,10 +229,22 @@ struct Measured {
 }
 
 fn bench_dqn_train(iters: usize) -> anyhow::Result<Measured> {
+    bench_dqn_train_in(iters, Precision::F32)
+}
+
+fn bench_dqn_train_bf16(iters: usize) -> anyhow::Result<Measured> {
+    bench_dqn_train_in(iters, Precision::Bf16)
+}
+
+fn bench_dqn_train_in(iters: usize, precision: Precision) -> anyhow::Result<Measured> {
     let spec = QNetSpec::nature_cnn(20);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let reset = reset_peak_rss();
-    let mut learner = DqnLearner::new(&spec, UpdateConfig::default(), 0)?;
+    let cfg = UpdateConfig {
+        precision,
+        ..UpdateConfig::default()
+    };
+    let mut learner = DqnLearner::new(&spec, cfg, 0)?;
     let batch = dqn_batch(learner.online().obs_len(), 128, 20, &mut rng);
     let warmup = 3;
     let mut times = Vec::with_capacity(iters);
@@ -256,8 +275,17 @@ fn bench_dqn_forward(iters: usize) -> anyhow::Result<Measured> {
 }
 
 fn bench_vae_train(iters: usize) -> anyhow::Result<Measured> {
+    bench_vae_train_in(iters, Precision::F32)
+}
+
+fn bench_vae_train_bf16(iters: usize) -> anyhow::Result<Measured> {
+    bench_vae_train_in(iters, Precision::Bf16)
+}
+
+fn bench_vae_train_in(iters: usize, precision: Precision) -> anyhow::Result<Measured> {
     let reset = reset_peak_rss();
     let mut vae = Vae::new(128, 0)?;
+    vae.set_precision(precision)?;
     let mut adam = Adam::new(AdamConfig::default());
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let n = 128;
@@ -286,23 +314,47 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
     };
     let mut records = Vec::new();
     type Workload = fn(usize) -> anyhow::Result<Measured>;
-    let workloads: [(&str, Workload, usize, &str); 3] = [
+    let workloads: [(&str, Workload, Option<Workload>, usize, &str); 3] = [
         (
             "dqn_train_step_b128",
             bench_dqn_train,
+            Some(bench_dqn_train_bf16),
             opts.iters,
             "DqnLearner::update, the Dqn agent's own learning step, default hyper-parameters; ",
         ),
         (
             "dqn_forward_b1",
             bench_dqn_forward,
+            None,
             opts.iters * 20,
             "the Dqn agent's greedy action (QNetwork::q_values, argmax); ",
         ),
-        ("vae_train_step_b128", bench_vae_train, opts.iters, ""),
+        (
+            "vae_train_step_b128",
+            bench_vae_train,
+            Some(bench_vae_train_bf16),
+            opts.iters,
+            "",
+        ),
     ];
     let (configs, bf16_note) = torch_configs();
-    for (name, workload, iters, what) in workloads {
+    let bf16_isa = match isa_for(Precision::Bf16) {
+        Ok(Isa::Avx512Bf16) => true,
+        Ok(isa) => {
+            eprintln!(
+                "nn: bf16 records not measured: precision Bf16 runs on the {} path here (no                  AVX512-BF16 instructions on this CPU, or RLRT_NN_ISA forces another path)",
+                isa.name()
+            );
+            false
+        }
+        Err(e) => {
+            eprintln!("nn: bf16 records not measured: {e}");
+            false
+        }
+    };
+    for (name, workload, bf16_workload, iters, what) in workloads {
+        let bf16_workload = bf16_workload.filter(|_| bf16_isa);
+        let mut rust_bf16: Option<f64> = None;
         let mut rust: Option<Measured> = None;
         // Per PyTorch configuration: the best round's (ms, peak MB), or why there is none.
         let mut torch_best: Vec<Result<(f64, f64), String>> =
@@ -319,6 +371,10 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
                 },
                 None => m,
             });
+            if let Some(bf16_workload) = bf16_workload {
+                let ms = bf16_workload(iters)?.ms;
+                rust_bf16 = Some(rust_bf16.map_or(ms, |best| best.min(ms)));
+            }
             for (best, &config) in torch_best.iter_mut().zip(&configs) {
                 if let Err(why) = &torch {
                     *best = Err(why.clone());
@@ -374,6 +430,38 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
                 unit: "MB",
                 reference: fastest.map(|(_, (_, mb))| mb),
                 note: format!("peak resident memory of the process during the workload; {note}"),
+            });
+        }
+        // The bf16 train step against PyTorch's bf16 autocast + channels_last.
+        if let Some(ms) = rust_bf16 {
+            let torch_bf16 = configs
+                .iter()
+                .zip(&torch_best)
+                .find(|(c, _)| **c == TorchConfig::Bf16AutocastChannelsLast)
+                .map(|(_, r)| r.clone());
+            let (reference, why) = match (&torch, torch_bf16) {
+                (Ok(v), Some(Ok((t, _)))) => (
+                    Some(t),
+                    format!(
+                        "reference: PyTorch {v} CPU, bf16 autocast + channels_last, same                          workload, run right after each round"
+                    ),
+                ),
+                (Ok(_), Some(Err(e))) => (None, format!("no reference: {e}")),
+                (Ok(_), None) => (
+                    None,
+                    "no reference: PyTorch bf16 autocast not measured on this CPU".to_string(),
+                ),
+                (Err(e), _) => (None, format!("no reference: {e}")),
+            };
+            records.push(Measurement {
+                metric: format!("{name}_bf16_ms"),
+                value: ms,
+                unit: "ms",
+                reference,
+                note: format!(
+                    "{what}precision Bf16 on the {} path; {rounds}; {why}",
+                    Isa::Avx512Bf16.name()
+                ),
             });
         }
         // Every PyTorch configuration's own figure, the slower ones included, against rlrt's.
