@@ -2,14 +2,15 @@
 //! kernels against the emulator where the CPU has them.
 //!
 //! ## The tolerance
-//! bf16 keeps 8 significant bits, so rounding an f32 to nearest bf16 has relative error at most
-//! `u = 2⁻⁹`. A product of two rounded operands is off by at most `(1 + u)² − 1 = 2u + u²` of
-//! `|x|·|w|`, and is then exact in f32. Accumulating `k` such products in f32 adds at most
+//! bf16 keeps 8 significant bits (7 stored), so one ulp is `2⁻⁷` of the value's power of two
+//! and rounding an f32 to nearest bf16 has relative error at most `u = 2⁻⁸` (half an ulp; not
+//! `2⁻⁹`, which would need 9 bits). A product of two rounded operands is off by at most
+//! `(1 + u)² − 1 = 2u + u² = 2⁻⁷ + 2⁻¹⁶` of `|x|·|w|`, and is then exact in f32. Accumulating `k` such products in f32 adds at most
 //! `k · 2⁻²⁴` of the sum of their magnitudes, and the f32 bias addition `2⁻²⁴` more. So every
 //! output of a bf16 product satisfies
 //!
 //! ```text
-//! |y_bf16 − y_exact| ≤ (2⁻⁸ + 2⁻¹⁸ + (k + 2)·2⁻²⁴) · Σ |x_i|·|w_i| (+ |b|)
+//! |y_bf16 − y_exact| ≤ (2⁻⁷ + 2⁻¹⁶ + (k + 2)·2⁻²⁴) · Σ |x_i|·|w_i| (+ |b|)
 //! ```
 //!
 //! with `y_exact` the f64 result. The scale `Σ |x_i|·|w_i|` is the same layer evaluated in f64
@@ -32,7 +33,7 @@ use rlrt_nn::{
 
 /// The bound above for reductions of at most `k` terms.
 fn tolerance(k: usize) -> f64 {
-    2f64.powi(-8) + 2f64.powi(-18) + (k as f64 + 2.0) * 2f64.powi(-24)
+    2f64.powi(-7) + 2f64.powi(-16) + (k as f64 + 2.0) * 2f64.powi(-24)
 }
 
 /// One test network; `seed` draws the parameters.
@@ -181,10 +182,11 @@ fn bf16_outputs_and_gradients_are_within_the_derived_bound_of_exact() {
 /// its rounding (a weight changed by less than half a bf16 step computes the same products), so
 /// its own finite differences say nothing; its gradient must approximate the true one.
 ///
-/// Tolerance: per tensor, `max |g_bf16 − g_fd| ≤ 2⁻⁵ · max |g_fd|`. Each product along the way is
-/// within 2⁻⁸ of its sum of magnitudes; a gradient of the first layer passes through six of them
-/// (three forward, three backward), and the sums of magnitudes here are within a factor of about
-/// 2 of the largest gradient, so 6 · 2 · 2⁻⁸ < 2⁻⁵ with a little room.
+/// Tolerance: per tensor, `max |g_bf16 − g_fd| ≤ 2⁻⁵ · max |g_fd|`, four times the bound of one
+/// product (2⁻⁷ of its sum of magnitudes): a gradient of the first layer passes through six
+/// bf16 products (three forward, three backward), whose errors mostly do not add up in the same
+/// direction. This is an engineering tolerance, not a proven bound; the measured errors are
+/// printed.
 #[test]
 fn bf16_gradients_match_finite_differences_at_bf16_tolerance() {
     let case = 4;

@@ -51,7 +51,7 @@ pub(crate) fn pack(
     let pairs = k.div_ceil(2);
     let width = 2 * pairs;
     let mut gathered = vec![0f32; m * width];
-    for (i, row) in gathered.chunks_exact_mut(width).enumerate() {
+    for (i, row) in gathered.chunks_exact_mut(width.max(1)).enumerate() {
         for (kk, v) in row[..k].iter_mut().enumerate() {
             *v = lhs[i * lhs_layout.row_stride + kk * lhs_layout.col_stride];
         }
@@ -62,7 +62,7 @@ pub(crate) fn pack(
     let blocks = n.div_ceil(LANES);
     let block_len = pairs * LANES * 2;
     let mut gathered = vec![0f32; blocks * block_len];
-    for (b, block) in gathered.chunks_exact_mut(block_len).enumerate() {
+    for (b, block) in gathered.chunks_exact_mut(block_len.max(1)).enumerate() {
         let cols = (n - b * LANES).min(LANES);
         for (p, lanes) in block.chunks_exact_mut(LANES * 2).enumerate() {
             for parity in 0..2 {
