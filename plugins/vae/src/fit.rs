@@ -56,6 +56,7 @@ pub fn train(
 ) -> Result<(Vae, Vec<VaeLoss>)> {
     crate::ensure_vae_fits(cfg.latent, 4)?;
     let mut vae = Vae::new(cfg.latent, seed)?;
+    vae.set_precision(cfg.precision)?;
     let mut adam = Adam::new(AdamConfig {
         lr: cfg.learning_rate as f32,
         ..AdamConfig::default()
