@@ -1290,7 +1290,7 @@ fn comparison<'a>(summary: &'a Value, a: &str, b: &str) -> &'a Value {
 #[test]
 fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
     let dir = |name: &str| fixture(&format!("report-verdict/{name}"));
-    let (omega0, lpsa, dqn, flat) = (dir("omega0"), dir("lpsa"), dir("dqn"), dir("flat"));
+    let (omega0, lpsa, dqn) = (dir("omega0"), dir("lpsa"), dir("dqn"));
     let s = |p: &PathBuf| p.to_str().unwrap().to_string();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("all");
