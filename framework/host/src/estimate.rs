@@ -68,18 +68,24 @@ impl Estimate {
     /// The estimate in a few lines, for a terminal.
     pub fn render(&self) -> String {
         let unknown = self.unknown();
-        let mut out = format!(
-            "time estimate: {} repetition(s), {} at a time: {} {} ({} per repetition)\n",
-            self.repetitions,
-            self.jobs,
-            if unknown.is_empty() {
-                "about"
-            } else {
-                "at least"
-            },
-            duration(self.total()),
-            duration(self.per_repetition())
+        let head = format!(
+            "time estimate: {} repetition(s), {} at a time:",
+            self.repetitions, self.jobs
         );
+        let mut out = if unknown.len() == self.stages.len() {
+            format!("{head} unknown (no stage has an earlier run to measure its speed)\n")
+        } else {
+            format!(
+                "{head} {} {} ({} per repetition)\n",
+                if unknown.is_empty() {
+                    "about"
+                } else {
+                    "at least"
+                },
+                duration(self.total()),
+                duration(self.per_repetition())
+            )
+        };
         for s in &self.stages {
             out += &format!(
                 "  {:<14} {:>10}  {}\n",
@@ -375,5 +381,30 @@ mod tests {
         assert_eq!(duration(-0.0), "0.0 s");
         assert_eq!(duration(723.0), "12 min 03 s");
         assert_eq!(duration(3900.0), "1 h 05 min");
+        assert!(
+            e.render()
+                .starts_with("time estimate: 5 repetition(s), 2 at a time: at least 30.0 s"),
+            "{}",
+            e.render()
+        );
+    }
+
+    #[test]
+    fn an_estimate_with_no_measured_stage_says_unknown_not_zero() {
+        let e = Estimate {
+            stages: vec![StageEstimate {
+                stage: "a".into(),
+                seconds: None,
+                basis: String::new(),
+            }],
+            repetitions: 2,
+            jobs: 1,
+        };
+        let text = e.render();
+        assert!(
+            text.starts_with("time estimate: 2 repetition(s), 1 at a time: unknown (no stage"),
+            "{text}"
+        );
+        assert!(!text.contains("0.0 s"), "{text}");
     }
 }
