@@ -6,8 +6,8 @@
 //! it; `interrupted` when a signal (Ctrl-C, preemption, `scancel`) stopped it after a checkpoint;
 //! `failed` when its process ended with an error or died without recording why.
 
+use crate::opened_run::{open_run, OpenRun};
 use crate::plan::Task;
-use crate::run::OpenRun;
 use crate::slurm;
 use crate::task::{TaskRecord, WRITER_LOCK};
 use anyhow::Result;
@@ -82,8 +82,8 @@ pub struct View {
 
 /// `episode` and `env_steps` and `wall_time_s` of the last row of an `episodes.csv`.
 fn last_row(path: &Path) -> Option<(u64, u64, f64)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let cells: Vec<&str> = text.lines().last()?.split(',').collect();
+    let bytes = std::fs::read(path).ok()?;
+    let cells = rlrt_core::metrics::last_record(&bytes).ok()??;
     Some((
         cells.first()?.parse().ok()?,
         cells.get(1)?.parse().ok()?,
@@ -250,7 +250,7 @@ fn tail(path: &Path, n: usize) -> Vec<String> {
 
 /// `rlrt status`.
 pub fn status(args: StatusArgs) -> Result<ExitCode> {
-    let run = crate::run::open_run(&args.run_dir)?;
+    let run = open_run(&args.run_dir)?;
     let subs = slurm::submissions(&run.plan.dir)?;
     let queue = if subs.is_empty() {
         None

@@ -4,7 +4,7 @@
 use crate::Result;
 use anyhow::Context;
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// A cell of a metrics row.
@@ -47,17 +47,72 @@ impl From<&str> for Cell {
 }
 
 impl Cell {
-    fn write(&self, out: &mut String) {
+    /// The cell's text before CSV quoting: integers and finite floats as Rust prints them
+    /// (shortest round-trip form), NaN, infinities and missing values empty.
+    fn text(&self) -> String {
         match self {
-            Cell::Int(v) => out.push_str(&v.to_string()),
-            Cell::Float(v) if v.is_finite() => out.push_str(&format!("{v}")),
-            Cell::Float(_) | Cell::Empty => {}
-            Cell::Text(s) if s.contains([',', '"', '\n']) => {
-                out.push_str(&format!("\"{}\"", s.replace('"', "\"\"")))
-            }
-            Cell::Text(s) => out.push_str(s),
+            Cell::Int(v) => v.to_string(),
+            Cell::Float(v) if v.is_finite() => format!("{v}"),
+            Cell::Float(_) | Cell::Empty => String::new(),
+            Cell::Text(s) => s.clone(),
         }
     }
+}
+
+/// One CSV record of `fields`, quoted where a field needs it, ending in `\n`.
+fn record<I, F>(fields: I) -> Result<Vec<u8>>
+where
+    I: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    w.write_record(fields)?;
+    w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
+}
+
+/// The records of a CSV text (its header first), read as the `csv` crate reads them, so a
+/// quoted field that holds a comma or a newline is one field of one record.
+fn records(bytes: &[u8]) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(bytes)
+}
+
+/// The number of data rows (records after the header) in the CSV text `bytes`.
+pub fn data_rows(bytes: &[u8]) -> Result<u64> {
+    let mut reader = records(bytes);
+    let mut record = csv::ByteRecord::new();
+    let mut n = 0u64;
+    while reader.read_byte_record(&mut record)? {
+        n += 1;
+    }
+    Ok(n.saturating_sub(1))
+}
+
+/// The byte length of the header and the first `rows` data rows of the CSV text `bytes` (all
+/// of it when it has fewer).
+pub fn rows_end(bytes: &[u8], rows: u64) -> Result<usize> {
+    let mut reader = records(bytes);
+    let mut record = csv::ByteRecord::new();
+    for _ in 0..=rows {
+        if !reader.read_byte_record(&mut record)? {
+            return Ok(bytes.len());
+        }
+    }
+    Ok(reader.position().byte() as usize)
+}
+
+/// The fields of the last record of the CSV text `bytes`, if it has one.
+pub fn last_record(bytes: &[u8]) -> Result<Option<Vec<String>>> {
+    let mut reader = records(bytes);
+    let mut last = None;
+    for record in reader.records() {
+        last = Some(record?.iter().map(str::to_string).collect());
+    }
+    Ok(last)
 }
 
 /// An append-only CSV table.
@@ -74,7 +129,8 @@ impl MetricsTable {
     /// write (a full disk, a kill) leaves is repaired: an empty file or a cut-off header is written
     /// anew, and a last row without its newline is dropped, each with a warning.
     pub fn open(path: &Path, columns: &[&str]) -> Result<MetricsTable> {
-        let header = columns.join(",");
+        let header_line = record(columns)?;
+        let header = String::from_utf8_lossy(&header_line[..header_line.len() - 1]).into_owned();
         let mut rows = 0;
         crate::files::refuse_symlink(path)?;
         let existing = match std::fs::read(path) {
@@ -103,15 +159,18 @@ impl MetricsTable {
             }
             Some(bytes) => {
                 let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-                let reader = BufReader::new(&bytes[..complete]);
-                let mut lines = reader.lines();
-                let first = lines.next().transpose()?.unwrap_or_default();
+                let first = bytes[..complete]
+                    .split(|&b| b == b'\n')
+                    .next()
+                    .unwrap_or_default();
+                let first = String::from_utf8_lossy(first);
                 anyhow::ensure!(
                     first == header,
                     "{} has columns `{first}`, expected `{header}`: move it away or use another --out",
                     path.display()
                 );
-                rows = lines.count() as u64;
+                rows = data_rows(&bytes[..complete])
+                    .with_context(|| format!("reading {}", path.display()))?;
                 if complete < bytes.len() {
                     tracing::warn!(
                         "{}: dropping a last row without its newline (an interrupted write)",
@@ -148,19 +207,18 @@ impl MetricsTable {
     /// Keeps only the first `rows` data rows (used on resume, so no row is duplicated or lost).
     pub fn truncate_to(&mut self, rows: u64) -> Result<()> {
         let path = &self.path;
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let kept: Vec<&str> = text.lines().take(rows as usize + 1).collect();
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let end = rows_end(&bytes, rows).with_context(|| format!("reading {}", path.display()))?;
+        let kept = &bytes[..end];
         let tmp = path.with_extension("csv.tmp");
-        std::fs::write(&tmp, kept.join("\n") + "\n")
-            .with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::write(&tmp, kept).with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, path)
             .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
         self.file = OpenOptions::new()
             .append(true)
             .open(path)
             .with_context(|| format!("opening {}", path.display()))?;
-        self.rows = (kept.len() as u64).saturating_sub(1);
+        self.rows = data_rows(kept)?;
         Ok(())
     }
 
@@ -188,16 +246,9 @@ impl MetricsTable {
             cells.len(),
             self.columns.len()
         );
-        let mut line = String::new();
-        for (i, c) in cells.iter().enumerate() {
-            if i > 0 {
-                line.push(',');
-            }
-            c.write(&mut line);
-        }
-        line.push('\n');
+        let line = record(cells.iter().map(Cell::text))?;
         self.file
-            .write_all(line.as_bytes())
+            .write_all(&line)
             .and_then(|()| self.file.flush())
             .with_context(|| format!("appending a row to {}", self.path.display()))?;
         self.rows += 1;
@@ -228,6 +279,40 @@ mod tests {
             "episode,return\n0,0\n1,1.5\n9,\n"
         );
         assert!(MetricsTable::open(&path, &["other"]).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_quoted_newline_is_one_row_when_counting_and_cutting() {
+        let dir = std::env::temp_dir().join(format!("rlrt-metrics-quote-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = dir.join("t.csv");
+        let mut t = MetricsTable::open(&path, &["episode", "stopped"]).unwrap();
+        t.append(&[1u64.into(), "line one\nline two, \"quoted\"".into()])
+            .unwrap();
+        t.append(&[2u64.into(), "plain".into()]).unwrap();
+        t.append(&[3u64.into(), Cell::Empty]).unwrap();
+        drop(t);
+        let text = std::fs::read(&path).unwrap();
+        assert_eq!(
+            String::from_utf8_lossy(&text),
+            "episode,stopped\n1,\"line one\nline two, \"\"quoted\"\"\"\n2,plain\n3,\n"
+        );
+        assert_eq!(data_rows(&text).unwrap(), 3);
+        assert_eq!(
+            last_record(&text).unwrap(),
+            Some(vec!["3".to_string(), String::new()])
+        );
+        // The first data row ends after its quoted newline, not at it.
+        let end = rows_end(&text, 1).unwrap();
+        assert!(text[..end].ends_with(b"quoted\"\"\"\n"), "{end}");
+        assert_eq!(rows_end(&text, 0).unwrap(), "episode,stopped\n".len());
+        assert_eq!(rows_end(&text, 9).unwrap(), text.len());
+        let mut t = MetricsTable::open(&path, &["episode", "stopped"]).unwrap();
+        assert_eq!(t.rows(), 3);
+        t.truncate_to(1).unwrap();
+        assert_eq!(t.rows(), 1);
+        assert_eq!(data_rows(&std::fs::read(&path).unwrap()).unwrap(), 1);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

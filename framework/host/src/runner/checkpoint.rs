@@ -229,9 +229,11 @@ fn table_rows(dir: &Path) -> Result<BTreeMap<String, u64>> {
         let name = e.file_name().to_string_lossy().into_owned();
         if name.ends_with(".csv") {
             rlrt_core::files::refuse_symlink(&e.path())?;
-            let text = std::fs::read_to_string(e.path())
+            let bytes = std::fs::read(e.path())
                 .with_context(|| format!("reading {}", e.path().display()))?;
-            rows.insert(name, text.lines().count().saturating_sub(1) as u64);
+            let n = rlrt_core::metrics::data_rows(&bytes)
+                .with_context(|| format!("reading {}", e.path().display()))?;
+            rows.insert(name, n);
         }
     }
     Ok(rows)
@@ -244,8 +246,8 @@ fn truncate_tables(dir: &Path, tables: &BTreeMap<String, u64>) -> Result<()> {
     for (name, &rows) in tables {
         let path = dir.join(name);
         rlrt_core::files::refuse_symlink(&path)?;
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound && rows == 0 => continue,
             Err(e) => {
                 return Err(e).with_context(|| {
@@ -256,16 +258,16 @@ fn truncate_tables(dir: &Path, tables: &BTreeMap<String, u64>) -> Result<()> {
                 })
             }
         };
-        let lines: Vec<&str> = text.lines().collect();
-        let have = lines.len().saturating_sub(1) as u64;
+        let read = |e| anyhow::anyhow!("reading {}: {e}", path.display());
+        let have = rlrt_core::metrics::data_rows(&bytes).map_err(read)?;
         anyhow::ensure!(
             have >= rows,
             "{} has {have} data rows but the checkpoint recorded {rows}: rows were lost after it was written; restore the file, or remove the stage folder to run the stage again",
             path.display()
         );
         if have > rows {
-            let kept = &lines[..rows as usize + 1];
-            crate::rundir::write_atomic(&path, (kept.join("\n") + "\n").as_bytes())?;
+            let end = rlrt_core::metrics::rows_end(&bytes, rows).map_err(read)?;
+            crate::rundir::write_atomic(&path, &bytes[..end])?;
         }
     }
     Ok(())
