@@ -62,7 +62,6 @@ pub struct DqnAgent {
     pending: bool,
     window: Window,
     learn_csv: Option<MetricsTable>,
-    learn_rows: u64,
     stage_dir: PathBuf,
     scratch: Vec<f32>,
 }
@@ -79,7 +78,6 @@ struct SavedState {
     rng: ChaCha8Rng,
     window_count: u64,
     window_bits: [u64; 3],
-    learn_rows: u64,
 }
 
 impl DqnAgent {
@@ -127,7 +125,6 @@ impl DqnAgent {
             pending: false,
             window: Window::default(),
             learn_csv: None,
-            learn_rows: 0,
             stage_dir: ctx.build.stage_dir.to_path_buf(),
             scratch: Vec::new(),
             cfg,
@@ -225,16 +222,14 @@ impl DqnAgent {
             Cell::from(self.epsilon()),
         ];
         self.window = Window::default();
+        // Opened on first use: on resume the runner has already cut it back to the checkpoint.
         if self.learn_csv.is_none() {
-            // Opened on first use, keeping only the rows this agent's state has seen (on resume).
-            let mut table = MetricsTable::open(&self.stage_dir.join("learn.csv"), &LEARN_COLUMNS)?;
-            table.truncate_to(self.learn_rows)?;
+            let table = MetricsTable::open(&self.stage_dir.join("learn.csv"), &LEARN_COLUMNS)?;
             self.learn_csv = Some(table);
         }
         if let Some(table) = self.learn_csv.as_mut() {
             table.append(&row)?;
         }
-        self.learn_rows += 1;
         Ok(())
     }
 
@@ -349,6 +344,11 @@ impl Agent for DqnAgent {
         ])
     }
 
+    fn progress_note(&self) -> Option<String> {
+        (self.cfg.precision == rlrt_nn::Precision::Bf16)
+            .then(|| format!("bf16 on {}", self.learner.isa().name()))
+    }
+
     fn metric_columns(&self) -> Vec<MetricColumn> {
         use rlrt_core::EpisodeSummary::{MeanOfUpdates, StateAtEnd};
         [
@@ -402,7 +402,6 @@ impl Agent for DqnAgent {
                 self.window.mean_q.to_bits(),
                 self.window.grad_norm.to_bits(),
             ],
-            learn_rows: self.learn_rows,
         };
         let mut f = std::fs::File::create(dir.join("state.json"))?;
         f.write_all(&serde_json::to_vec_pretty(&state)?)?;
@@ -450,7 +449,6 @@ impl Agent for DqnAgent {
             mean_q,
             grad_norm,
         };
-        self.learn_rows = state.learn_rows;
         self.learn_csv = None;
         Ok(())
     }

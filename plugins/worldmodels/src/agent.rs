@@ -53,7 +53,6 @@ struct Progress {
     episodes: u64,
     env_steps: u64,
     wall_time_s: f64,
-    generation_rows: u64,
     best_ever: Option<f64>,
     h: Vec<f32>,
     c: Vec<f32>,
@@ -141,7 +140,6 @@ impl WorldModelsAgent {
                 episodes: 0,
                 env_steps: 0,
                 wall_time_s: 0.0,
-                generation_rows: 0,
                 best_ever: None,
                 h: Vec::new(),
                 c: Vec::new(),
@@ -208,11 +206,6 @@ impl WorldModelsAgent {
         let told: Vec<f64> = fitness.iter().map(|f| -f).collect();
         let g = self.es.tell(&told)?;
         let worst = fitness.iter().cloned().fold(f64::INFINITY, f64::min);
-        // Rows a run without a checkpoint left behind are not this run's.
-        if self.generations.rows() != self.progress.generation_rows {
-            self.generations
-                .truncate_to(self.progress.generation_rows)?;
-        }
         self.generations.append(&[
             g.generation.into(),
             self.progress.episodes.into(),
@@ -224,7 +217,6 @@ impl WorldModelsAgent {
             g.sigma.into(),
             self.progress.best_ever.into(),
         ])?;
-        self.progress.generation_rows = self.generations.rows();
         tracing::info!(
             generation = g.generation,
             best,
@@ -381,9 +373,9 @@ impl Agent for WorldModelsAgent {
         };
         self.state = restore(&p.h, &p.c);
         self.greedy_state = restore(&p.greedy_h, &p.greedy_c);
+        // The runner has cut the table back to the checkpoint's rows before the agent was built.
         self.generations =
             MetricsTable::open(&self.stage_dir.join("generations.csv"), &GENERATION_COLUMNS)?;
-        self.generations.truncate_to(p.generation_rows)?;
         self.wall_offset = p.wall_time_s;
         self.started = Instant::now();
         self.es = es;
