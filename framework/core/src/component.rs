@@ -27,9 +27,13 @@ pub fn with_registry<R>(registry: &Registry, f: impl FnOnce() -> R) -> R {
     f()
 }
 
-fn active_registry<'r>() -> Option<&'r Registry> {
-    // SAFETY: the pointer is set only for the duration of `with_registry`, which borrows the registry.
-    ACTIVE.with(|a| unsafe { a.get().as_ref() })
+/// Calls `f` with the registry that [`with_registry`] made active on this thread (if any). The
+/// borrow is handed to `f` only, so it cannot outlive the `with_registry` call that set it.
+fn with_active_registry<R>(f: impl FnOnce(Option<&Registry>) -> R) -> R {
+    let active = ACTIVE.with(|a| a.get());
+    // SAFETY: a non-null pointer is set only for the duration of `with_registry`, which borrows
+    // the registry for that long, and `f` (called within it) cannot keep the reference.
+    f(unsafe { active.as_ref() })
 }
 
 /// A trait-object config type that can appear as a component in a scenario.
@@ -117,21 +121,23 @@ impl<'de, T: ?Sized + ComponentType> Visitor<'de> for ComponentVisitor<T> {
 
     fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<Self::Value, A::Error> {
         let (name, variant) = data.variant_seed(NameSeed)?;
-        let registry = active_registry()
-            .ok_or_else(|| de::Error::custom("internal: no component registry is active"))?;
-        let entries = T::entries(registry);
-        let Some(entry) = entries.iter().find(|e| e.name == name) else {
-            return Err(de::Error::custom(unknown_component(
-                T::KIND,
-                &name,
-                entries,
-            )));
-        };
-        let config = variant.newtype_variant_seed(FactorySeed(entry))?;
-        Ok(Component {
-            name: entry.name,
-            plugin: entry.plugin.clone(),
-            config,
+        with_active_registry(|registry| {
+            let registry = registry
+                .ok_or_else(|| de::Error::custom("internal: no component registry is active"))?;
+            let entries = T::entries(registry);
+            let Some(entry) = entries.iter().find(|e| e.name == name) else {
+                return Err(de::Error::custom(unknown_component(
+                    T::KIND,
+                    &name,
+                    entries,
+                )));
+            };
+            let config = variant.newtype_variant_seed(FactorySeed(entry))?;
+            Ok(Component {
+                name: entry.name,
+                plugin: entry.plugin.clone(),
+                config,
+            })
         })
     }
 }
