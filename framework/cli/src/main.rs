@@ -3,6 +3,7 @@
 mod bench;
 mod image_out;
 mod new_plugin;
+mod opened_run;
 mod plan;
 mod play;
 mod plugins;
