@@ -833,3 +833,128 @@ fn two_runs_racing_into_one_out_leave_one_whole_run_and_tell_the_other_so() {
         assert!(leftovers.is_empty(), "{leftovers:?}");
     }
 }
+
+/// Every file under `dir` (lock files included): its path, length, modification time and bytes.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, u64, std::time::SystemTime, Vec<u8>)> {
+    let mut files = Vec::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let meta = std::fs::symlink_metadata(e.path()).unwrap();
+            if meta.is_dir() {
+                pending.push(e.path());
+            } else {
+                let bytes = std::fs::read(e.path()).unwrap_or_default();
+                files.push((e.path(), meta.len(), meta.modified().unwrap(), bytes));
+            }
+        }
+    }
+    files.sort_by(|a, b| a.0.cmp(&b.0));
+    files
+}
+
+#[test]
+fn status_writes_nothing_so_it_works_on_a_read_only_file_system() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let run = dir.path().join("run");
+    run_ok(&path, &run);
+    let locks: Vec<PathBuf> = snapshot(&run)
+        .into_iter()
+        .map(|f| f.0)
+        .filter(|p| p.to_string_lossy().ends_with(".lock"))
+        .collect();
+    assert!(!locks.is_empty(), "the run left no lock file to probe");
+    let before = snapshot(&run);
+    let o = rlrt(&["status", run.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}{err}");
+    assert!(out.contains("done"), "{out}");
+    assert!(
+        before == snapshot(&run),
+        "rlrt status changed, created or removed a file in the run directory"
+    );
+}
+
+/// `rlrt ARGS` unable to write more than 512 bytes to any file (`ulimit -f 1`, with SIGXFSZ
+/// ignored so a write past it fails as on a full disk).
+fn rlrt_with_a_full_disk(args: &[&str]) -> Output {
+    let cache = tempfile::tempdir().unwrap();
+    Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 1; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_rlrt"))
+        .args(args)
+        .current_dir(root())
+        .env("RLRT_CACHE", cache.path())
+        .env("RLRT_PLUGIN_PATH", plugin_dir())
+        .output()
+        .expect("sh runs")
+}
+
+#[test]
+fn a_start_that_a_full_disk_stops_leaves_nothing_that_blocks_a_retry() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_d, path) = scenario_file(SMALL);
+    let run = dir.path().join("run");
+    let (scenario, out) = (path.to_str().unwrap(), run.to_str().unwrap());
+    let o = rlrt_with_a_full_disk(&["run", scenario, "--out", out]);
+    assert_user_error(
+        &o,
+        &[
+            &format!("creating the run in {out} failed; nothing of it was kept"),
+            "run the same command again",
+        ],
+    );
+    let left: Vec<String> = std::fs::read_dir(&run)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        left.iter().all(|n| n == ".run.lock"),
+        "left behind: {left:?}"
+    );
+    let o = rlrt(&["run", "--resume", out]);
+    assert_user_error(&o, &["is not a run directory (no readable run.ron)"]);
+    run_ok(&path, &run);
+    assert!(run.join("run.ron").exists() && run.join("meta.json").exists());
+}
+
+#[test]
+fn render_of_an_env_without_pictures_says_so_without_advising_the_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("cartpole.gif");
+    let scenario = root().join("scenarios/cartpole-random.ron");
+    let o = rlrt(&[
+        "render",
+        scenario.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert_user_error(&o, &["gives no picture to record", "such as CarRacing"]);
+    let (_, err) = text(&o);
+    assert!(!err.contains("--picture human"), "{err}");
+}
+
+#[test]
+fn an_lpsa_frame_stack_the_abstract_agent_does_not_take_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = root().join("scenarios/lpsa-smoke.ron");
+    let out = dir.path().join("run");
+    let o = rlrt(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "stages.ground.shaper.frame_stack=3",
+    ]);
+    assert_user_error(
+        &o,
+        &[
+            "Lpsa(frame_stack: 3) stacks 3 latent vectors",
+            "set `frame_stack` to the n of the abstract agent's stage's `FrameStack(n)` view",
+        ],
+    );
+}

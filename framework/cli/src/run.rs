@@ -4,6 +4,7 @@
 //! either runs its tasks here, several at a time, or with `--slurm` submits them as a Slurm job
 //! array; `--resume RUN_DIR --task K` is what an array task runs.
 
+use crate::opened_run::{open_run, OpenRun};
 use crate::plan::{Plan, Task, SWEEP_FILE};
 use crate::progress::Bars;
 use crate::slurm::{self, SlurmArgs};
@@ -163,62 +164,8 @@ fn install_ctrl_c(stop: &'static AtomicBool) {
     });
 }
 
-/// A run directory's scenario and tasks, opened (plugins loaded) or about to be created.
-pub struct OpenRun {
-    /// The layout.
-    pub plan: Plan,
-    /// Each sweep point's session (one without a sweep).
-    pub points: Vec<Session>,
-    /// The scenario's name (for labels, job names and measured sizes).
-    pub name: String,
-    /// The scenario file the run came from.
-    pub scenario_file: PathBuf,
-}
-
 /// The lock a local `rlrt run` holds on its run directory while it runs it.
 const RUN_LOCK: &str = ".run.lock";
-
-/// Opens `dir/run.ron` (relative plugin paths resolve against the original scenario file).
-fn open_run_ron(dir: &Path) -> Result<(Session, PathBuf)> {
-    let run_ron = dir.join("run.ron");
-    let text = std::fs::read_to_string(&run_ron).with_context(|| {
-        format!(
-            "{} is not a run directory (no readable run.ron)",
-            dir.display()
-        )
-    })?;
-    let meta: serde_json::Value = std::fs::read(dir.join("meta.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or_default();
-    let origin = meta["scenario_file"]
-        .as_str()
-        .map(PathBuf::from)
-        .filter(|p| p.exists())
-        .unwrap_or(run_ron.clone());
-    let s = session::open_copy(&run_ron, &origin, text)
-        .with_context(|| format!("reading {}", run_ron.display()))?;
-    Ok((s, origin))
-}
-
-/// Opens an existing run directory: its scenario, sweep points and tasks.
-pub fn open_run(dir: &Path) -> Result<OpenRun> {
-    let (base, origin) = open_run_ron(dir)?;
-    let name = base.scenario.display_name(&origin);
-    let plan = Plan::read(dir, base.scenario.repetitions, base.scenario.seed)?;
-    let points = match &plan.sweep {
-        None => vec![base],
-        Some(_) => (0..plan.points())
-            .map(|p| open_run_ron(&plan.point_dir(p)).map(|(s, _)| s))
-            .collect::<Result<_>>()?,
-    };
-    Ok(OpenRun {
-        plan,
-        points,
-        name,
-        scenario_file: origin,
-    })
-}
 
 /// A new run from the command line, not yet written: its directory, base session and points.
 fn prepare(args: &RunArgs) -> Result<(OpenRun, Session)> {
@@ -337,25 +284,46 @@ fn create(run: &OpenRun, base: &Session) -> Result<()> {
         "{} already exists and is not empty; a run writes into a folder of its own: choose another --out",
         dir.display()
     );
+    // `run.ron` is written after `meta.json`, and the top one last: a run directory holds a run
+    // once its top `run.ron` exists, and a write that fails before (a full disk) is undone.
     let write = |dir: &Path, s: &Session| -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())?;
         let mut meta = rundir::meta_json(s.scenario.seed, &run.scenario_file, &s.plugins);
         // The path networks of `precision: Bf16` run on here (a function of the CPU and
         // RLRT_NN_ISA only, so the plugins' copies of rlrt-nn choose the same).
-        meta["nn_bf16_isa"] = match rlrt_nn::bf16::isa_for(rlrt_nn::Precision::Bf16) {
+        meta["nn_bf16_isa"] = match rlrt_nn::bf16::path_for(rlrt_nn::Precision::Bf16) {
             Ok(isa) => isa.name().into(),
             Err(e) => format!("error: {e}").into(),
         };
         meta["rlrt_nn_isa"] = std::env::var(rlrt_nn::bf16::ISA_ENV).ok().into();
-        rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)
+        rundir::write_atomic(&dir.join("meta.json"), &serde_json::to_vec_pretty(&meta)?)?;
+        rundir::write_atomic(&dir.join("run.ron"), s.scenario.to_ron()?.as_bytes())
     };
-    write(dir, base)?;
-    if let Some(sweep) = &run.plan.sweep {
-        rundir::write_atomic(&dir.join(SWEEP_FILE), &serde_json::to_vec_pretty(sweep)?)?;
-        for (p, s) in run.points.iter().enumerate() {
-            write(&run.plan.point_dir(p), s)?;
+    let written = (|| -> Result<()> {
+        if let Some(sweep) = &run.plan.sweep {
+            rundir::write_atomic(&dir.join(SWEEP_FILE), &serde_json::to_vec_pretty(sweep)?)?;
+            for (p, s) in run.points.iter().enumerate() {
+                write(&run.plan.point_dir(p), s)?;
+            }
         }
+        write(dir, base)
+    })();
+    if let Err(e) = written {
+        // The folder held nothing but the lock before: take out what was written.
+        let undone = std::fs::read_dir(dir).map(|entries| {
+            for e in entries.flatten().filter(|e| e.file_name() != RUN_LOCK) {
+                let path = e.path();
+                let _ = match e.file_type() {
+                    Ok(t) if t.is_dir() => std::fs::remove_dir_all(&path),
+                    _ => std::fs::remove_file(&path),
+                };
+            }
+        });
+        return Err(e.context(format!(
+            "creating the run in {} failed{}: fix the cause (a full disk?) and run the same command again",
+            dir.display(),
+            if undone.is_ok() { "; nothing of it was kept" } else { "" }
+        )));
     }
     Ok(())
 }

@@ -261,8 +261,10 @@ impl Cache {
         }
         std::fs::create_dir_all(&self.root)
             .with_context(|| format!("creating the cache {}", self.root.display()))?;
+        let host = this_host();
+        self.sweep_stale_stores(&host);
         let tmp = self.root.join(format!(
-            ".{key}.{}-{}.tmp",
+            ".{key}.{}-{}@{host}.tmp",
             std::process::id(),
             TMP.fetch_add(1, Ordering::SeqCst)
         ));
@@ -286,10 +288,92 @@ impl Cache {
         Ok(())
     }
 
+    /// Looks for stage `key` (named `stage`) in the cache for `stage_dir`: restores it when an
+    /// entry matches ([`Lookup::Reused`]); otherwise claims the right to build it, waiting for
+    /// another builder and restoring again after the wait, and returns the claim
+    /// ([`Lookup::Build`], already marked as building). A cache that cannot be claimed in
+    /// (read-only, full, not a folder) costs the sharing, not the run: the stage is built
+    /// without a claim, with a warning.
+    pub fn lookup(&self, key: &str, stage: &str, stage_dir: &Path) -> Result<Lookup> {
+        if self.restore(key, stage_dir)? {
+            return Ok(Lookup::Reused);
+        }
+        match self.claim(key, stage) {
+            Ok(mut claim) => {
+                if self.restore(key, stage_dir)? {
+                    return Ok(Lookup::Reused);
+                }
+                claim.building();
+                Ok(Lookup::Build(Some(claim)))
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "stage `{stage}`: the artifact cache {} cannot be used ({e:#}); computing the stage without it (set RLRT_CACHE to a writable folder to share stages)",
+                    self.root.display()
+                );
+                Ok(Lookup::Build(None))
+            }
+        }
+    }
+
+    /// Removes what stores killed half-way left behind: `.<key>.<pid>-<n>@<host>.tmp` folders of
+    /// this host whose process is gone. Those of other hosts (a cache on a shared file system)
+    /// and of live processes are left alone.
+    fn sweep_stale_stores(&self, host: &str) {
+        let Ok(entries) = std::fs::read_dir(&self.root) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some((pid, of)) = stale_store_owner(&name) else {
+                continue;
+            };
+            if of == host && !process_alive(pid) && std::fs::remove_dir_all(e.path()).is_ok() {
+                self.log("swept", &name, &format!("left_by_dead_pid={pid}"));
+            }
+        }
+    }
+
     /// The cache's directory.
     pub fn root(&self) -> &Path {
         &self.root
     }
+}
+
+/// This machine's host name, as the cache's temporary folders record it.
+fn this_host() -> String {
+    gethostname::gethostname()
+        .to_string_lossy()
+        .replace(['/', '@'], "_")
+}
+
+/// The pid and host of a store's temporary folder name `.<key>.<pid>-<n>@<host>.tmp`.
+fn stale_store_owner(name: &str) -> Option<(u32, &str)> {
+    let (rest, host) = name
+        .strip_prefix('.')?
+        .strip_suffix(".tmp")?
+        .rsplit_once('@')?;
+    let (_key, counter) = rest.rsplit_once('.')?;
+    let (pid, n) = counter.split_once('-')?;
+    n.parse::<u64>().ok()?;
+    Some((pid.parse().ok()?, host))
+}
+
+/// `true` while process `pid` exists on this machine.
+fn process_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists and may be signalled.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+/// What [`Cache::lookup`] found for a stage.
+#[derive(Debug)]
+pub enum Lookup {
+    /// A matching entry was restored into the stage's folder.
+    Reused,
+    /// The stage is to be computed, under this claim (`None` where the cache cannot be
+    /// claimed in); store it and drop the claim afterwards.
+    Build(Option<Claim>),
 }
 
 /// The right to build one cached stage, held until dropped (see [`Cache::claim`]).
@@ -346,6 +430,34 @@ mod tests {
         std::fs::write(d.join("status.json"), "{}").unwrap();
         std::fs::write(d.join("out.txt"), content).unwrap();
         d
+    }
+
+    #[test]
+    fn a_store_sweeps_what_dead_stores_of_this_host_left_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("cache");
+        let c = cache(&root);
+        let host = this_host();
+        // A pid above the kernel's maximum (4 194 304) never runs.
+        let dead = 4_194_305 + 7;
+        let names = [
+            format!(".{}.{dead}-0@{host}.tmp", "a".repeat(64)),
+            format!(".{}.{}-3@{host}.tmp", "b".repeat(64), std::process::id()),
+            format!(".{}.{dead}-1@another-host.tmp", "c".repeat(64)),
+            ".poisoned-x-1-0".to_string(),
+        ];
+        for n in &names {
+            std::fs::create_dir_all(root.join(n).join("inner")).unwrap();
+        }
+        assert_eq!(stale_store_owner(&names[0]), Some((dead, host.as_str())));
+        assert_eq!(stale_store_owner(&names[3]), None);
+        c.store(&"d".repeat(64), &stage_dir(dir.path(), "work", "result"))
+            .unwrap();
+        let left: Vec<bool> = names.iter().map(|n| root.join(n).exists()).collect();
+        assert_eq!(left, [false, true, true, true]);
+        assert!(std::fs::read_to_string(root.join("cache.log"))
+            .unwrap()
+            .contains("swept"));
     }
 
     #[test]

@@ -180,20 +180,39 @@ impl Lock {
     }
 
     /// Who holds the lock at `path` now; `None` when it is free (or the file does not exist).
-    /// Probing takes the lock for an instant when it is free.
-    /// A symbolic link at `path` is an error (its target is never opened).
+    /// Probing opens the file read-only and takes a shared lock for an instant, so it writes
+    /// nothing (it works on a read-only file system) and a writer that starts just then waits
+    /// for it ([`Lock::try_acquire_within`]). A symbolic link at `path` is an error (its target
+    /// is never opened).
     pub fn holder(path: &Path) -> Result<Option<Holder>> {
+        use std::os::unix::fs::OpenOptionsExt;
         refuse_link(path)?;
-        if !path.exists() {
-            return Ok(None);
-        }
-        match Lock::try_acquire(path)? {
-            Ok(_free) => Ok(None),
-            Err(holder) => Ok(Some(holder.unwrap_or(Holder {
+        let file = OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
+            .open(path);
+        let mut file = match file {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
+                return refuse_link(path).and(Err(e).with_context(|| {
+                    format!(
+                        "opening the lock file {} (a symbolic link?)",
+                        path.display()
+                    )
+                }))
+            }
+            other => other.with_context(|| format!("opening the lock file {}", path.display()))?,
+        };
+        match file.try_lock_shared() {
+            Ok(()) => Ok(None),
+            Err(TryLockError::WouldBlock) => Ok(Some(recorded(&mut file).unwrap_or(Holder {
                 pid: 0,
                 host: "?".into(),
                 since: "?".into(),
             }))),
+            Err(TryLockError::Error(e)) => {
+                Err(e).with_context(|| format!("probing the lock {}", path.display()))
+            }
         }
     }
 

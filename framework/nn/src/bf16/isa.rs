@@ -99,6 +99,22 @@ static EMULATION_WARNING: Once = Once::new();
 /// Deterministic for a given CPU and environment, so a caller can also use it to report which
 /// path a run used (`isa_for(precision)?.name()`).
 pub fn isa_for(precision: Precision) -> anyhow::Result<Isa> {
+    let isa = path_for(precision)?;
+    if isa == Isa::Emulated {
+        EMULATION_WARNING.call_once(|| {
+            tracing::warn!(
+                "precision Bf16 runs on the bf16 emulator: this CPU has no AVX512-BF16 \
+                 instructions (or {ISA_ENV}=emulated), so Bf16 is slower than F32 here; the \
+                 results are the bits AVX512-BF16 hardware computes"
+            )
+        });
+    }
+    Ok(isa)
+}
+
+/// The path [`isa_for`] picks for `precision`, without its warning: for reporting which path a
+/// run's `Bf16` networks take (e.g. in `meta.json`) where nothing runs in bf16 yet.
+pub fn path_for(precision: Precision) -> anyhow::Result<Isa> {
     let forced = forced()?;
     if precision == Precision::F32 {
         return Ok(Isa::F32);
@@ -121,15 +137,6 @@ pub fn isa_for(precision: Precision) -> anyhow::Result<Isa> {
         None if has_avx512bf16() => Isa::Avx512Bf16,
         None => Isa::Emulated,
     };
-    if isa == Isa::Emulated {
-        EMULATION_WARNING.call_once(|| {
-            tracing::warn!(
-                "precision Bf16 runs on the bf16 emulator: this CPU has no AVX512-BF16 \
-                 instructions (or {ISA_ENV}=emulated), so Bf16 is slower than F32 here; the \
-                 results are the bits AVX512-BF16 hardware computes"
-            )
-        });
-    }
     Ok(isa)
 }
 

@@ -25,7 +25,7 @@ pub mod isa;
 pub mod precision;
 pub mod round;
 
-pub use isa::{has_avx512bf16, isa_for, Isa, ISA_ENV, ISA_VALUES};
+pub use isa::{has_avx512bf16, isa_for, path_for, Isa, ISA_ENV, ISA_VALUES};
 pub use precision::Precision;
 
 /// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)` (row-major, `accumulate` adds into `dst`) with
