@@ -89,6 +89,11 @@ pub trait Agent: Send {
     fn values(&mut self, _batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         Ok(None)
     }
+    /// A few words the progress line shows after each training episode (e.g. the arithmetic
+    /// path the networks run on); `None` shows nothing.
+    fn progress_note(&self) -> Option<String> {
+        None
+    }
     /// Writes the agent's full state (networks, optimiser, replay, counters, RNG) into `dir`.
     fn save(&self, dir: &Path) -> Result<()>;
     /// Restores what [`Agent::save`] wrote; continuing afterwards is bit-identical.
@@ -119,6 +124,9 @@ impl<A: Agent + ?Sized> Agent for Box<A> {
     }
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         (**self).values(batch)
+    }
+    fn progress_note(&self) -> Option<String> {
+        (**self).progress_note()
     }
     fn save(&self, dir: &Path) -> Result<()> {
         (**self).save(dir)

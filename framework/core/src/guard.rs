@@ -127,6 +127,13 @@ impl<A: Agent> Agent for Guarded<A> {
     fn values(&mut self, batch: &[Obs]) -> Result<Option<Vec<f64>>> {
         catch(self.name, "values", || self.inner.values(batch))
     }
+    fn progress_note(&self) -> Option<String> {
+        catch(self.name, "progress_note", || {
+            Ok(self.inner.progress_note())
+        })
+        .ok()
+        .flatten()
+    }
     fn save(&self, dir: &Path) -> Result<()> {
         catch(self.name, "save", || self.inner.save(dir))
     }

@@ -8,6 +8,7 @@ use super::checkpoint::Progressed;
 use anyhow::Result;
 use rlrt_core::metrics::{Cell, MetricsTable};
 use rlrt_core::{EpisodeSummary, MetricColumn, Metrics};
+use std::collections::VecDeque;
 use std::path::Path;
 
 /// The runner's columns before the agent's own. `env_steps` and `length` count the agent's
@@ -120,4 +121,31 @@ impl EpisodeTable {
 fn mean_of(updates: &[Metrics], key: &str) -> Option<f64> {
     let v: Vec<f64> = updates.iter().filter_map(|m| m.get(key).copied()).collect();
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The progress text after each training episode: its return, the mean return of the last
+/// [`RecentReturns::WINDOW`] episodes, and its decisions per second.
+#[derive(Debug, Default)]
+pub(super) struct RecentReturns {
+    recent: VecDeque<f64>,
+}
+
+impl RecentReturns {
+    /// How many episodes the running mean covers.
+    pub const WINDOW: usize = 20;
+
+    /// Takes in episode `ep` and returns the progress text after it.
+    pub fn after(&mut self, ep: &EpisodeRecord) -> String {
+        self.recent.push_back(ep.ret);
+        if self.recent.len() > Self::WINDOW {
+            self.recent.pop_front();
+        }
+        let n = self.recent.len();
+        let mean = self.recent.iter().sum::<f64>() / n as f64;
+        format!(
+            "return {:.1} (mean of last {n} {mean:.1}), {:.0} steps/s",
+            ep.ret,
+            ep.length as f64 / ep.wall_time_s.max(1e-9)
+        )
+    }
 }

@@ -2,9 +2,10 @@
 
 use super::checkpoint::Progressed;
 use super::pipeline::Pipeline;
-use crate::scenario::Eval;
+use crate::scenario::{Eval, Scenario, TrainStage};
 use anyhow::Result;
 use rlrt_core::metrics::MetricsTable;
+use rlrt_core::BuildContext;
 use rlrt_core::{ActMode, Agent};
 
 /// Columns of `eval.csv`.
@@ -19,8 +20,82 @@ pub const EVAL_COLUMNS: [&str; 8] = [
     "mean_length",
 ];
 
+/// A Train stage's evaluation: its settings, its own env and `eval.csv`.
+pub(super) struct Evaluation<'t> {
+    eval: &'t Eval,
+    pipeline: Pipeline,
+    table: MetricsTable,
+}
+
+impl<'t> Evaluation<'t> {
+    /// The evaluation of stage `t`, if it has one: an env of its own (so that evaluating never
+    /// moves the training env's streams) and `eval.csv` opened for appending.
+    pub fn open(
+        scenario: &Scenario,
+        t: &'t TrainStage,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Option<Evaluation<'t>>> {
+        let Some(eval) = &t.eval else {
+            return Ok(None);
+        };
+        Ok(Some(Evaluation {
+            eval,
+            pipeline: Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?,
+            table: MetricsTable::open(&ctx.stage_dir.join("eval.csv"), &EVAL_COLUMNS)?,
+        }))
+    }
+
+    /// `true` when the episode that brought the stage to `at` is followed by a periodic
+    /// evaluation (`every_episodes`).
+    fn periodic_at(&self, at: &Progressed) -> bool {
+        self.eval.every_episodes > 0 && at.episodes.is_multiple_of(self.eval.every_episodes)
+    }
+
+    /// The periodic evaluation after a training episode, when one is due.
+    pub fn after_episode(
+        &mut self,
+        agent: &mut dyn Agent,
+        at: &Progressed,
+        wall: f64,
+    ) -> Result<()> {
+        if self.periodic_at(at) {
+            evaluate(
+                self.eval,
+                &mut self.pipeline,
+                agent,
+                at,
+                wall,
+                &mut self.table,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The evaluation after the budget is spent, unless the last episode's periodic one was it
+    /// or `at` says it was written before a kill; marks it done in `at`.
+    pub fn after_budget(
+        &mut self,
+        agent: &mut dyn Agent,
+        at: &mut Progressed,
+        wall: f64,
+    ) -> Result<()> {
+        if !self.periodic_at(at) && !at.final_eval_done {
+            evaluate(
+                self.eval,
+                &mut self.pipeline,
+                agent,
+                at,
+                wall,
+                &mut self.table,
+            )?;
+        }
+        at.final_eval_done = true;
+        Ok(())
+    }
+}
+
 /// Runs `e.episodes` greedy episodes on seeds `e.first_seed..` and appends their summary to `csv`.
-pub(super) fn evaluate(
+fn evaluate(
     e: &Eval,
     p: &mut Pipeline,
     agent: &mut dyn Agent,
@@ -49,7 +124,9 @@ pub(super) fn evaluate(
     }
     let n = returns.len().max(1) as f64;
     let mean = returns.iter().sum::<f64>() / n;
-    let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    // The sample standard deviation (divisor n − 1, as the report's); empty for one episode.
+    let std = (returns.len() >= 2)
+        .then(|| (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
     let min = returns.iter().cloned().fold(f64::INFINITY, f64::min);
     let max = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     csv.append(&[

@@ -24,7 +24,7 @@ pub use episodes::{episode_columns, LEADING_COLUMNS, TRAILING_COLUMNS};
 pub use evaluate::EVAL_COLUMNS;
 pub use pipeline::Pipeline;
 
-use crate::cache::Cache;
+use crate::cache::{Cache, Lookup};
 use crate::scenario::{Scenario, Stage};
 use anyhow::{Context, Result};
 use rlrt_core::{BuildContext, Progress};
@@ -98,44 +98,17 @@ pub fn run_repetition(
             Some(cache) => Some(cache.key(scenario, seed, index)?),
             None => None,
         };
-        // A stage that others may build too is built under a claim: wait for whoever builds
-        // it, then look in the cache again.
-        let mut claim = None;
-        if let (Some(cache), Some(key)) = (opts.cache, &key) {
-            let mut reused = cache.restore(key, &stage_dir)?;
-            if !reused {
-                // A cache that cannot be claimed in (read-only, full, not a folder) costs the
-                // sharing, not the run.
-                match cache.claim(key, stage.name()) {
-                    Ok(c) => {
-                        claim = Some(c);
-                        reused = cache.restore(key, &stage_dir)?;
-                    }
-                    Err(e) => tracing::warn!(
-                        "stage `{}`: the artifact cache {} cannot be used ({e:#}); computing the stage without it (set RLRT_CACHE to a writable folder to share stages)",
-                        stage.name(),
-                        cache.root().display()
-                    ),
+        // A stage that others may build too is built under a claim, held until it is stored.
+        let _claim = match (opts.cache, &key) {
+            (Some(cache), Some(key)) => match cache.lookup(key, stage.name(), &stage_dir)? {
+                Lookup::Reused => {
+                    statuses.push(reused_status(cache, key, stage.name(), &stage_dir, opts)?);
+                    continue;
                 }
-            }
-            if reused {
-                let status = read_status(&stage_dir)?.context("cache entry without status")?;
-                let msg = format!(
-                    "reused from the cache ({})",
-                    cache.root().join(key).display()
-                );
-                tracing::info!("stage `{}`: {msg}", stage.name());
-                opts.events.stage_finished(stage.name(), &msg);
-                statuses.push(StageStatus {
-                    stopped: format!("{} — {msg}", status.stopped),
-                    ..status
-                });
-                continue;
-            }
-        }
-        if let Some(c) = claim.as_mut() {
-            c.building();
-        }
+                Lookup::Build(claim) => claim,
+            },
+            _ => None,
+        };
         std::fs::create_dir_all(&stage_dir)
             .with_context(|| format!("creating {}", stage_dir.display()))?;
         let progress = StageProgress {
@@ -173,6 +146,27 @@ pub fn run_repetition(
         }
     }
     Ok(statuses)
+}
+
+/// The status of a stage restored from the cache entry `key`, announced as reused.
+fn reused_status(
+    cache: &Cache,
+    key: &str,
+    stage: &str,
+    stage_dir: &Path,
+    opts: &RunOptions<'_>,
+) -> Result<StageStatus> {
+    let status = read_status(stage_dir)?.context("cache entry without status")?;
+    let msg = format!(
+        "reused from the cache ({})",
+        cache.root().join(key).display()
+    );
+    tracing::info!("stage `{stage}`: {msg}");
+    opts.events.stage_finished(stage, &msg);
+    Ok(StageStatus {
+        stopped: format!("{} — {msg}", status.stopped),
+        ..status
+    })
 }
 
 /// A stage's `status.json`, if it has one.

@@ -3,7 +3,9 @@
 use crate::scenario::TrainStage;
 use anyhow::{Context, Result};
 use rlrt_core::wrappers::ObservationTransform;
-use rlrt_core::{Action, Agent, AgentContext, BuildContext, Env, Obs, Space};
+use rlrt_core::{
+    Action, Agent, AgentContext, BuildContext, Env, Obs, Shaper, ShaperContext, Space,
+};
 
 /// The env as a stage sees it: the shared part (env + wrappers that change dynamics) and the
 /// agent's private observation transforms.
@@ -99,4 +101,23 @@ pub(crate) fn build_agent(
     t.agent
         .build(&actx)
         .with_context(|| format!("building agent `{}`", t.agent.name))
+}
+
+/// Builds the shaper of Train stage `t` (if it has one) for the env of `p`.
+pub(crate) fn build_shaper(
+    t: &TrainStage,
+    p: &Pipeline,
+    ctx: &BuildContext<'_>,
+) -> Result<Option<Box<dyn Shaper>>> {
+    let Some(s) = &t.shaper else {
+        return Ok(None);
+    };
+    let sctx = ShaperContext {
+        observation_space: &p.env_space,
+        agent_gamma: t.agent.gamma(),
+        build: *ctx,
+    };
+    s.build(&sctx)
+        .map(Some)
+        .with_context(|| format!("building shaper `{}`", s.name))
 }

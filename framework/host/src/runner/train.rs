@@ -2,15 +2,15 @@
 
 use super::budget::{Limit, Stop};
 use super::checkpoint::{self, Progressed};
-use super::episodes::{EpisodeRecord, EpisodeTable};
-use super::evaluate::{evaluate, EVAL_COLUMNS};
-use super::pipeline::{build_agent, Pipeline};
+use super::episodes::{EpisodeRecord, EpisodeTable, RecentReturns};
+use super::evaluate::Evaluation;
+use super::pipeline::{build_agent, build_shaper, Pipeline};
 use super::{RunOptions, StageStatus};
 use crate::scenario::{Scenario, TrainStage};
 use crate::seed;
 use anyhow::{bail, Context, Result};
-use rlrt_core::metrics::MetricsTable;
-use rlrt_core::{ActMode, Agent, BuildContext, ShapeInput, Shaper, ShaperContext, Transition};
+use rlrt_core::{ActMode, Agent, BuildContext, ShapeInput, Shaper, Transition};
+use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -26,48 +26,20 @@ pub(super) fn train(
     let resumed = checkpoint::restore(dir, opts.accept_unverified)?;
     let mut pipeline = Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?;
     let mut agent = build_agent(t, &pipeline, ctx)?;
-    let mut shaper = match &t.shaper {
-        Some(s) => {
-            let sctx = ShaperContext {
-                observation_space: &pipeline.env_space,
-                agent_gamma: t.agent.gamma(),
-                build: *ctx,
-            };
-            Some(
-                s.build(&sctx)
-                    .with_context(|| format!("building shaper `{}`", s.name))?,
-            )
-        }
-        None => None,
-    };
-    let mut evaluation = match &t.eval {
-        Some(e) => Some((
-            e,
-            Pipeline::build(scenario.env_of(&t.env), &t.view, ctx)?,
-            MetricsTable::open(&dir.join("eval.csv"), &EVAL_COLUMNS)?,
-        )),
-        None => None,
-    };
+    let mut shaper = build_shaper(t, &pipeline, ctx)?;
+    let mut evaluation = Evaluation::open(scenario, t, ctx)?;
     let mut episodes = EpisodeTable::open(dir, agent.metric_columns())?;
     let mut at = match resumed {
-        Some(at) => {
-            let ckpt = checkpoint::dir(dir);
-            agent
-                .load(&ckpt.join("agent"))
-                .with_context(|| format!("resuming from {}", ckpt.display()))?;
-            tracing::info!(stage = %t.name, episodes = at.episodes, "resumed from checkpoint");
-            at
-        }
+        Some(at) => resume(agent.as_mut(), dir, &t.name, at)?,
         None => Progressed::default(),
     };
-
     let limit = Limit::resolve(&t.budget, ctx)?;
     let (total, unit) = limit.total();
     opts.events
         .stage_started(&t.name, "train", Some(total), unit);
     let (started, offset) = (Instant::now(), at.wall_time_s);
     let elapsed = || offset + started.elapsed().as_secs_f64();
-    let mut recent: std::collections::VecDeque<f64> = Default::default();
+    let mut recent = RecentReturns::default();
 
     let stopped = loop {
         if let Some(stop) = limit.reached(at.episodes, at.env_steps, elapsed()) {
@@ -76,60 +48,37 @@ pub(super) fn train(
         if opts.stop.load(Ordering::SeqCst) {
             break Stop::Interrupted;
         }
-        let ep = run_episode(
-            &mut pipeline,
-            agent.as_mut(),
-            shaper.as_deref_mut(),
-            seed::episode_seed(ctx.seed, at.episodes),
-            limit.steps_left(at.env_steps),
-        )
-        .with_context(|| {
-            format!(
-                "stage `{}`, episode {} (env step {}); the rows of the episodes before it are in {}",
-                t.name,
-                at.episodes,
-                at.env_steps,
-                episodes.path().display()
-            )
-        })?;
+        let seed = seed::episode_seed(ctx.seed, at.episodes);
+        let steps_left = limit.steps_left(at.env_steps);
+        let ep = run_episode(&mut pipeline, agent.as_mut(), shaper.as_deref_mut(), seed, steps_left)
+            .with_context(|| {
+                format!(
+                    "stage `{}`, episode {} (env step {}); the rows of the episodes before it are in {}",
+                    t.name,
+                    at.episodes,
+                    at.env_steps,
+                    episodes.path().display()
+                )
+            })?;
         at.episodes += 1;
         at.env_steps += ep.length;
         episodes.append(&at, elapsed(), &ep, &agent.state_metrics())?;
-
-        recent.push_back(ep.ret);
-        if recent.len() > 20 {
-            recent.pop_front();
-        }
-        let avg = recent.iter().sum::<f64>() / recent.len() as f64;
-        opts.events.progress(
-            &t.name,
-            limit.position(at.episodes, at.env_steps, elapsed()),
-            &format!(
-                "return {:.1} (mean of last {} {avg:.1}), {:.0} steps/s",
-                ep.ret,
-                recent.len(),
-                ep.length as f64 / ep.wall_time_s.max(1e-9)
-            ),
-        );
-
-        if let Some((e, p, csv)) = evaluation.as_mut() {
-            if e.every_episodes > 0 && at.episodes.is_multiple_of(e.every_episodes) {
-                evaluate(e, p, agent.as_mut(), &at, elapsed(), csv)?;
-            }
+        let position = limit.position(at.episodes, at.env_steps, elapsed());
+        let text = match agent.progress_note() {
+            Some(note) => format!("{}, {note}", recent.after(&ep)),
+            None => recent.after(&ep),
+        };
+        opts.events.progress(&t.name, position, &text);
+        if let Some(e) = evaluation.as_mut() {
+            e.after_episode(agent.as_mut(), &at, elapsed())?;
         }
         at.wall_time_s = elapsed();
         if t.checkpoint_every > 0 && at.episodes.is_multiple_of(t.checkpoint_every) {
             checkpoint::save(dir, agent.as_ref(), &at)?;
         }
     };
-    // The final evaluation, unless the last episode's periodic one was it or a checkpoint says
-    // it was written before a kill.
-    if let (Some((e, p, csv)), Stop::Budget(_)) = (evaluation.as_mut(), &stopped) {
-        let periodic = e.every_episodes > 0 && at.episodes.is_multiple_of(e.every_episodes);
-        if !periodic && !at.final_eval_done {
-            evaluate(e, p, agent.as_mut(), &at, elapsed(), csv)?;
-        }
-        at.final_eval_done = true;
+    if let (Some(e), Stop::Budget(_)) = (evaluation.as_mut(), &stopped) {
+        e.after_budget(agent.as_mut(), &mut at, elapsed())?;
     }
     at.wall_time_s = elapsed();
     checkpoint::save(dir, agent.as_ref(), &at)?;
@@ -141,6 +90,16 @@ pub(super) fn train(
         env_steps: at.env_steps,
         wall_time_s: at.wall_time_s,
     })
+}
+
+/// Loads the agent of stage `stage` from the checkpoint in `dir` that `restore` found at `at`.
+fn resume(agent: &mut dyn Agent, dir: &Path, stage: &str, at: Progressed) -> Result<Progressed> {
+    let ckpt = checkpoint::dir(dir);
+    agent
+        .load(&ckpt.join("agent"))
+        .with_context(|| format!("resuming from {}", ckpt.display()))?;
+    tracing::info!(stage, episodes = at.episodes, "resumed from checkpoint");
+    Ok(at)
 }
 
 /// One training episode from a reset with `seed`: per decision the agent acts, the env steps,
@@ -164,16 +123,16 @@ fn run_episode(
         ..Default::default()
     };
     loop {
-        let t0 = Instant::now();
+        let mut lap = Laps::start();
         let action = agent.act(&obs, ActMode::Explore)?;
-        let t1 = Instant::now();
+        lap.add_to(&mut ep.agent_time_s);
         let (step, next_obs) = pipeline.step(&action)?;
-        let t2 = Instant::now();
+        lap.add_to(&mut ep.env_time_s);
         let f = match shaper.as_mut() {
             Some(s) => s.shape(&ShapeInput::of(&raw, &action, &step))?,
             None => 0.0,
         };
-        let t3 = Instant::now();
+        lap.add_to(&mut ep.shaper_time_s);
         if !step.reward.is_finite() || !f.is_finite() {
             bail!(
                 "non-finite reward at step {}: env reward {}, shaping {f}",
@@ -201,10 +160,7 @@ fn run_episode(
             }
             ep.updates.push(m);
         }
-        let t4 = Instant::now();
-        ep.env_time_s += (t2 - t1).as_secs_f64();
-        ep.shaper_time_s += (t3 - t2).as_secs_f64();
-        ep.agent_time_s += (t1 - t0 + (t4 - t3)).as_secs_f64();
+        lap.add_to(&mut ep.agent_time_s);
         ep.ret += step.reward;
         if let Some(s) = ep.shaped_ret.as_mut() {
             *s += step.reward + f;
@@ -219,4 +175,26 @@ fn run_episode(
     }
     ep.wall_time_s = episode_start.elapsed().as_secs_f64();
     Ok(ep)
+}
+
+/// A stopwatch that splits one decision's time between the components: each
+/// [`add_to`](Laps::add_to) adds the seconds since the previous lap to a component's total.
+struct Laps {
+    last: Instant,
+}
+
+impl Laps {
+    /// Starts timing.
+    fn start() -> Laps {
+        Laps {
+            last: Instant::now(),
+        }
+    }
+
+    /// Adds the seconds since the previous lap (or the start) to `total`.
+    fn add_to(&mut self, total: &mut f64) {
+        let now = Instant::now();
+        *total += (now - self.last).as_secs_f64();
+        self.last = now;
+    }
 }
