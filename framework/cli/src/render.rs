@@ -59,7 +59,10 @@ type Frame = (u16, u16, Vec<u8>);
 
 fn to_rgb(obs: &Obs) -> Result<Frame> {
     let ObsData::U8(px) = &obs.data else {
-        bail!("cannot draw an f32 observation; use --picture human")
+        bail!(
+            "the env gives no picture to record: it draws no frame of its own (`render()` gives none) and its observations are numbers (f32, shape {:?}), not an image; rlrt render records envs with image observations or a `render()` frame, such as CarRacing",
+            obs.shape
+        )
     };
     match obs.shape.as_slice() {
         [h, w, 3] => Ok((*w as u16, *h as u16, px.clone())),

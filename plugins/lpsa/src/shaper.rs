@@ -83,7 +83,17 @@ impl Lpsa {
 
     /// `Φ = ω · V(stack)`.
     fn value(&mut self, stack: &Obs) -> Result<f64> {
-        let v = self.values.values(std::slice::from_ref(stack))?.context(
+        let k = self.view.k();
+        let v = self
+            .values
+            .values(std::slice::from_ref(stack))
+            .with_context(|| {
+                format!(
+                    "Lpsa(frame_stack: {k}) stacks {k} latent vectors (observations of shape {:?}), which the abstract agent does not take: set `frame_stack` to the n of the abstract agent's stage's `FrameStack(n)` view",
+                    stack.shape
+                )
+            })?
+            .context(
             "Lpsa: the abstract agent does not provide state values V(s) = max_a Q(s, a)",
         )?;
         ensure!(
