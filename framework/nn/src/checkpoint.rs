@@ -118,9 +118,10 @@ impl Tensors {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         });
-        safetensors::serialize_to_file(views, &metadata, path)
+        let bytes = safetensors::serialize(views, &metadata)
             .with_context(|| format!("writing {}", path.display()))?;
-        Ok(())
+        std::fs::write(path, sorted_metadata(bytes)?)
+            .with_context(|| format!("writing {}", path.display()))
     }
 
     /// Reads a `.safetensors` file of `F32` tensors.
@@ -151,5 +152,67 @@ impl Tensors {
             }
         }
         Ok(out)
+    }
+}
+
+/// `bytes` (a serialised safetensors file) with the `__metadata__` entries of its header in key
+/// order. safetensors writes them in a `HashMap`'s order, which changes from process to process;
+/// sorted, equal tensors and metadata give byte-equal files. The header keeps its length (the
+/// same text in another order, padded with spaces as safetensors pads it), so the tensors'
+/// offsets stay as they are.
+fn sorted_metadata(mut bytes: Vec<u8>) -> anyhow::Result<Vec<u8>> {
+    let n = u64::from_le_bytes(bytes[..8].try_into()?) as usize;
+    let mut header: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(&bytes[8..8 + n])?;
+    let Some(meta) = header.remove("__metadata__") else {
+        return Ok(bytes);
+    };
+    let meta: BTreeMap<String, String> = serde_json::from_value(meta)?;
+    let mut sorted = serde_json::Map::new();
+    sorted.insert("__metadata__".to_string(), serde_json::to_value(meta)?);
+    sorted.extend(header);
+    let mut text = serde_json::to_vec(&sorted)?;
+    anyhow::ensure!(
+        text.len() <= n,
+        "internal: a sorted safetensors header grew"
+    );
+    text.resize(n, b' ');
+    bytes[8..8 + n].copy_from_slice(&text);
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_tensors_and_metadata_give_byte_equal_files_that_load_back() {
+        let dir = std::env::temp_dir().join(format!("rlrt-nn-checkpoint-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut t = Tensors::new();
+        t.insert("b.weight", &[2], vec![1.0, -2.0]);
+        t.insert("a.weight", &[1, 3], vec![0.5, 0.25, 4.0]);
+        for (k, v) in [
+            ("seed", "16321088486487694816"),
+            ("batches", "5"),
+            ("latent", "32"),
+        ] {
+            t.set_metadata(k, v);
+        }
+        // Each save builds a HashMap of its own, with its own random order.
+        let files: Vec<Vec<u8>> = (0..16)
+            .map(|i| {
+                let path = dir.join(format!("t{i}.safetensors"));
+                t.save(&path).unwrap();
+                std::fs::read(&path).unwrap()
+            })
+            .collect();
+        assert!(files.iter().all(|f| f == &files[0]));
+        let back = Tensors::load(dir.join("t0.safetensors")).unwrap();
+        assert_eq!(back.metadata("latent"), Some("32"));
+        assert_eq!(back.metadata("seed"), Some("16321088486487694816"));
+        let st = SafeTensors::deserialize(&files[0]).unwrap();
+        assert_eq!(st.tensor("a.weight").unwrap().shape(), &[1, 3]);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

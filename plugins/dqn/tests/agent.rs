@@ -75,14 +75,24 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     // Stopped after `cut` episodes, saved, dropped; a fresh agent (and env) loads and continues.
     let dir_b = temp_dir("resume-b");
     let mut trace_b = Trace::default();
+    let rows_at_checkpoint;
     {
         let mut b = build(&cfg, &obs, &act, 11, &dir_b);
         let mut env = CartPole::new(CartPoleConfig::default(), 0);
         train_episodes(&mut b, &mut env, 0, cut, &mut trace_b);
         b.save(&dir_b.join("checkpoint")).unwrap();
+        let text = std::fs::read(dir_b.join("learn.csv")).unwrap();
+        rows_at_checkpoint = rlrt_core::metrics::data_rows(&text).unwrap();
         // Work done after the checkpoint is lost when the process dies: do some, then drop it.
         train_episodes(&mut b, &mut env, cut, cut + 3, &mut Trace::default());
     }
+    // As the runner does on resume: the stage's tables go back to their rows at the checkpoint
+    // (the runner records them when it writes one), before the agent is built again.
+    let learn = dir_b.join("learn.csv");
+    rlrt_core::metrics::MetricsTable::open(&learn, &rlrt_dqn::agent::LEARN_COLUMNS)
+        .unwrap()
+        .truncate_to(rows_at_checkpoint)
+        .unwrap();
     let mut b = build(&cfg, &obs, &act, 11, &dir_b);
     b.load(&dir_b.join("checkpoint")).unwrap();
     let mut env = CartPole::new(CartPoleConfig::default(), 12345);
