@@ -111,38 +111,8 @@ pub fn check(agent: &Agent) -> Learning {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::{Episode, Provenance, StageRun};
-
-    /// Episodes of 100 decisions with returns `rets`, warm-up `warmup`.
-    fn rep(rets: &[f64], warmup: u64) -> StageRun {
-        StageRun {
-            stage: "g".into(),
-            dir: "d".into(),
-            episodes: rets
-                .iter()
-                .enumerate()
-                .map(|(i, &r)| Episode {
-                    episode: (i + 1) as f64,
-                    env_steps: 100.0 * (i + 1) as f64,
-                    start_steps: 100.0 * i as f64,
-                    wall_time_s: 1.0,
-                    ret: r,
-                    shaped_return: None,
-                    frames: None,
-                    env_time_s: None,
-                    shaper_time_s: None,
-                    agent_time_s: None,
-                })
-                .collect(),
-            evals: vec![],
-            shaping_log: None,
-            provenance: Provenance {
-                warmup,
-                ..Provenance::default()
-            },
-            fingerprint: 0,
-        }
-    }
+    use crate::data::StageRun;
+    use crate::testing::run;
 
     fn agent(reps: Vec<StageRun>) -> Agent {
         Agent {
@@ -158,8 +128,8 @@ mod tests {
         // Warm-up 200: episodes starting at 0 and 100 are inside it.
         // Rep 1: warm-up mean 0, after (10 + 20)/2 = 15 → 15. Rep 2: 2 → (12 + 14)/2 = 13 → 11.
         let a = agent(vec![
-            rep(&[0.0, 0.0, 10.0, 20.0], 200),
-            rep(&[2.0, 2.0, 12.0, 14.0], 200),
+            run(&[0.0, 0.0, 10.0, 20.0], 200),
+            run(&[2.0, 2.0, 12.0, 14.0], 200),
         ]);
         let l = check(&a);
         assert_eq!(l.per_repetition, vec![Some(15.0), Some(11.0)]);
@@ -168,16 +138,16 @@ mod tests {
         assert!((l.lo - (13.0 - 12.706_204_736 * 2.0)).abs() < 1e-6, "{l:?}");
         assert_eq!(l.learned, Learned::No);
         let b = agent(vec![
-            rep(&[0.0, 0.0, 10.0, 20.0], 200),
-            rep(&[0.0, 0.0, 10.0, 20.0], 200),
-            rep(&[1.0, 1.0, 12.0, 20.0], 200),
+            run(&[0.0, 0.0, 10.0, 20.0], 200),
+            run(&[0.0, 0.0, 10.0, 20.0], 200),
+            run(&[1.0, 1.0, 12.0, 20.0], 200),
         ]);
         assert_eq!(check(&b).learned, Learned::Yes);
         assert_eq!(
-            check(&agent(vec![rep(&[0.0, 1.0], 0)])).learned,
+            check(&agent(vec![run(&[0.0, 1.0], 0)])).learned,
             Learned::Unknown
         );
-        let short = check(&agent(vec![rep(&[0.0, 1.0], 500), rep(&[0.0, 1.0], 500)]));
+        let short = check(&agent(vec![run(&[0.0, 1.0], 500), run(&[0.0, 1.0], 500)]));
         assert_eq!(
             (short.learned, short.per_repetition.clone()),
             (Learned::Unknown, vec![None, None])

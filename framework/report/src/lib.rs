@@ -25,6 +25,8 @@ pub mod stats;
 pub mod streams;
 pub mod strip;
 pub mod summary;
+#[cfg(test)]
+mod testing;
 pub mod throughput;
 pub mod verdict;
 pub mod window;

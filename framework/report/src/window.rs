@@ -218,41 +218,12 @@ pub fn agent_window(reps: &[StageRun], spec: WindowSpec) -> AgentWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::{Episode, Provenance};
-
-    /// Episodes of 100 decisions each, `n` of them, with a warm-up of `warmup` decisions.
-    fn rep(n: usize, warmup: u64) -> StageRun {
-        StageRun {
-            stage: "g".into(),
-            dir: "d".into(),
-            episodes: (0..n)
-                .map(|i| Episode {
-                    episode: (i + 1) as f64,
-                    env_steps: 100.0 * (i + 1) as f64,
-                    start_steps: 100.0 * i as f64,
-                    wall_time_s: (i + 1) as f64,
-                    ret: i as f64,
-                    shaped_return: None,
-                    frames: None,
-                    env_time_s: None,
-                    shaper_time_s: None,
-                    agent_time_s: None,
-                })
-                .collect(),
-            evals: vec![],
-            shaping_log: None,
-            provenance: Provenance {
-                warmup,
-                ..Provenance::default()
-            },
-            fingerprint: 0,
-        }
-    }
+    use crate::testing::run;
 
     #[test]
     fn windows_by_hand() {
         // Episodes start at 0, 100, …, 900; warm-up 250: episodes 0–2 start inside it.
-        let r = rep(10, 250);
+        let r = run(&[0.0; 10], 250);
         let after = WindowSpec::AfterWarmup { decisions: 400 };
         // [250, 650): starts 300, 400, 500, 600.
         assert_eq!(select(&r, after), vec![3, 4, 5, 6]);
