@@ -8,11 +8,12 @@
 //! the difference of the means, a bootstrap resampling each agent on its own, and the
 //! label-permutation test. See [`crate::permutation`] for when a test is exact.
 
+use crate::estimate::Estimate;
 use crate::learning::Learned;
 use crate::permutation::{self, PermutationTest};
 use crate::stats;
 use crate::streams::Streams;
-use crate::summary::{AgentSummary, Estimate};
+use crate::summary::AgentSummary;
 use crate::verdict::{self, Tost, Word};
 use serde::Serialize;
 

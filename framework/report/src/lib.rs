@@ -17,6 +17,7 @@ pub mod compare;
 pub mod config;
 pub mod curves;
 pub mod data;
+pub mod estimate;
 pub mod learning;
 pub mod permutation;
 pub mod plot;

@@ -8,8 +8,8 @@
 use crate::agents::Agent;
 use crate::curves::{Band, BandKind};
 use crate::data::StageRun;
+use crate::estimate::{final_window, Estimate};
 use crate::stats;
-use crate::summary::{final_window, Estimate};
 use serde::Serialize;
 use std::collections::HashMap;
 
