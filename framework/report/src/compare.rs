@@ -8,12 +8,12 @@
 //! the difference of the means, a bootstrap resampling each agent on its own, and the
 //! label-permutation test. See [`crate::permutation`] for when a test is exact.
 
+use crate::agent_summary::AgentSummary;
 use crate::estimate::Estimate;
 use crate::learning::Learned;
 use crate::permutation::{self, PermutationTest};
 use crate::stats;
 use crate::streams::Streams;
-use crate::summary::AgentSummary;
 use crate::verdict::{self, Tost, Word};
 use serde::Serialize;
 
@@ -316,5 +316,26 @@ pub fn add_verdicts(comparisons: &mut [Comparison], agents: &[AgentSummary], ses
             shaping_verdict,
             notes,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent_summary::summarise;
+    use crate::testing::two_agents;
+    use crate::window::WindowSpec;
+
+    #[test]
+    fn paired_by_seed_by_hand() {
+        let [x, y] = two_agents();
+        let spec = WindowSpec::Episodes { first: 3 };
+        let (s, o) = (summarise(&x, spec, 1000, 7), summarise(&y, spec, 1000, 7));
+        let c = compare(&s, &o, 1000, 7);
+        assert!(c.paired && c.exact && c.permutations == 4);
+        assert_eq!(c.seeds, Some(vec![0, 1]));
+        // AUC: x/a 5 and 10, y/a 1 and 2 → per-seed differences 4 and 8.
+        assert_eq!(c.auc.per_seed, Some(vec![4.0, 8.0]));
+        assert_eq!((c.auc.difference, c.auc.p_value), (6.0, 0.5));
     }
 }

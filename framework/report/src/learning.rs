@@ -115,12 +115,7 @@ mod tests {
     use crate::testing::run;
 
     fn agent(reps: Vec<StageRun>) -> Agent {
-        Agent {
-            label: "x/g".into(),
-            scenario: "x".into(),
-            stage: "g".into(),
-            reps,
-        }
+        crate::testing::agent("x/g", reps)
     }
 
     #[test]

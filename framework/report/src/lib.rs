@@ -12,6 +12,7 @@
 //! [`streams`] says whether a comparison's pairs share random streams and [`verdict`] holds
 //! Holm's correction, TOST and the verdict words. [`generate`] does it all but the strip.
 
+pub mod agent_summary;
 pub mod agents;
 pub mod compare;
 pub mod config;
@@ -255,9 +256,9 @@ pub fn generate(opts: &Options) -> Result<summary::Summary> {
         figures.push(FIG_EVAL.to_string());
     }
 
-    let agents: Vec<summary::AgentSummary> = groups
+    let agents: Vec<agent_summary::AgentSummary> = groups
         .iter()
-        .map(|a| summary::summarise(a, opts.window, opts.bootstrap, opts.seed))
+        .map(|a| agent_summary::summarise(a, opts.window, opts.bootstrap, opts.seed))
         .collect();
     for ((agent, s), &color) in groups.iter().zip(&agents).zip(&colors) {
         let Some(sh) = &s.shaping else { continue };
