@@ -20,6 +20,7 @@ pub mod curves;
 pub mod data;
 pub mod estimate;
 pub mod learning;
+pub mod markdown;
 pub mod permutation;
 pub mod plot;
 pub mod shaping;
@@ -334,7 +335,7 @@ pub fn generate(opts: &Options) -> Result<summary::Summary> {
     )?;
     write(
         &opts.out.join("summary.md"),
-        summary::markdown(&s).as_bytes(),
+        markdown::markdown(&s).as_bytes(),
     )?;
     Ok(s)
 }
