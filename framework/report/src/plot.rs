@@ -4,7 +4,10 @@
 
 use crate::curves::Band;
 use anyhow::{anyhow, Result};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Width of every figure, pixels.
@@ -138,9 +141,22 @@ pub fn subtitle(series: &[Series<'_>], smoothing: Option<usize>) -> String {
 }
 
 /// A tick-label formatter for a count axis (episodes, decisions): whole numbers.
-fn count_format(v: &f64) -> String {
+pub(crate) fn count_format(v: &f64) -> String {
     format!("{:.0}", v.round())
 }
+
+/// Ticks on a count axis spanning `range`: no more than units, so that its "nice" steps are
+/// whole numbers, and from 2 to 10.
+pub(crate) fn count_ticks(range: f64) -> usize {
+    (range.floor() as usize + 1).clamp(2, 10)
+}
+
+/// What drawing into a bitmap returns.
+type Drawn = DrawResult<(), BitMapBackend<'static>>;
+
+/// A figure's chart: `f64` on both axes, drawn into a bitmap.
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws `series` (mean line and shaded band each) into a `WIDTH`×`HEIGHT` PNG at `path`, with
 /// `title` and, under it, `subtitle` (see [`subtitle`]).
@@ -157,56 +173,83 @@ pub fn line_chart(
     x_counts: bool,
 ) -> Result<()> {
     register_font();
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
     let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
+    draw_figure(
+        &root,
+        (title, subtitle),
+        (x_label, y_label),
+        series,
+        x_counts,
+    )
+    .map_err(|e| anyhow!("drawing {}: {e}", path.display()))
+}
+
+/// The figure of [`line_chart`] on `root`: heading, axes, every series and the legend.
+fn draw_figure(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    (title, subtitle): (&str, &str),
+    axes: (&str, &str),
+    series: &[Series<'_>],
+    x_counts: bool,
+) -> Drawn {
+    root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(64);
-    head.draw(&Text::new(
-        title.to_string(),
-        ((WIDTH / 2) as i32, 6),
-        ("sans-serif", 26)
-            .into_font()
-            .color(&BLACK)
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Top,
-            )),
-    ))
-    .map_err(|e| err(&e))?;
-    head.draw(&Text::new(
-        subtitle.to_string(),
-        ((WIDTH / 2) as i32, 40),
-        ("sans-serif", 17)
-            .into_font()
-            .color(&RGBColor(70, 70, 70))
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Top,
-            )),
-    ))
-    .map_err(|e| err(&e))?;
+    draw_heading(&head, title, subtitle)?;
     let (x0, x1, y0, y1) = bounds(series);
     let mut chart = ChartBuilder::on(&body)
         .margin(16)
         .x_label_area_size(50)
         .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
-    let (x_fmt, y_fmt) = (tick_format(x1 - x0), tick_format(y1 - y0));
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    draw_mesh(&mut chart, axes, x_counts)?;
+    // Warm-up ends already labelled (several agents often share one).
+    let mut labelled: Vec<f64> = Vec::new();
+    for s in series {
+        draw_series(&mut chart, s, &mut labelled)?;
+    }
+    draw_legend(&mut chart)?;
+    root.present()
+}
+
+/// Text of `size` pixels in `color`, anchored at its top centre.
+pub(crate) fn centred(size: u32, color: RGBColor) -> TextStyle<'static> {
+    ("sans-serif", size)
+        .into_font()
+        .color(&color)
+        .pos(Pos::new(HPos::Center, VPos::Top))
+}
+
+/// The title and, under it, the subtitle, centred in `head`.
+fn draw_heading(
+    head: &DrawingArea<BitMapBackend<'_>, Shift>,
+    title: &str,
+    subtitle: &str,
+) -> Drawn {
+    head.draw(&Text::new(
+        title.to_string(),
+        ((WIDTH / 2) as i32, 6),
+        centred(26, BLACK),
+    ))?;
+    head.draw(&Text::new(
+        subtitle.to_string(),
+        ((WIDTH / 2) as i32, 40),
+        centred(17, RGBColor(70, 70, 70)),
+    ))
+}
+
+/// The axes with their ticks, labels and grid; whole-number ticks on a count x axis.
+fn draw_mesh(chart: &mut Chart<'_, '_>, (x_label, y_label): (&str, &str), x_counts: bool) -> Drawn {
+    let (x, y) = (chart.x_range(), chart.y_range());
+    let (x_range, y_range) = (x.end - x.start, y.end - y.start);
     let x_fmt: Box<dyn Fn(&f64) -> String> = if x_counts {
         Box::new(count_format)
     } else {
-        Box::new(x_fmt)
+        Box::new(tick_format(x_range))
     };
-    // A count axis gets no more ticks than units, so its "nice" steps are whole numbers.
-    let x_ticks = if x_counts {
-        ((x1 - x0).floor() as usize + 1).clamp(2, 10)
-    } else {
-        10
-    };
+    let y_fmt = tick_format(y_range);
     chart
         .configure_mesh()
-        .x_labels(x_ticks)
+        .x_labels(if x_counts { count_ticks(x_range) } else { 10 })
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .x_desc(x_label)
@@ -215,83 +258,91 @@ pub fn line_chart(
         .axis_desc_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
-        .map_err(|e| err(&e))?;
-    // Warm-up ends already labelled (several agents often share one).
-    let mut labelled: Vec<f64> = Vec::new();
-    for s in series {
-        let color = s.color;
-        let b = s.band;
-        let points: Vec<usize> = drawable(b).collect();
-        if points.is_empty() {
-            continue;
-        }
-        if b.repetitions > 1 {
-            let mut outline: Vec<(f64, f64)> = points.iter().map(|&i| (b.x[i], b.lo[i])).collect();
-            outline.extend(points.iter().rev().map(|&i| (b.x[i], b.hi[i])));
-            chart
-                .draw_series(std::iter::once(Polygon::new(
-                    outline,
-                    color.mix(0.2).filled(),
-                )))
-                .map_err(|e| err(&e))?;
-        }
-        let label = format!("{} (n = {})", s.label, b.repetitions);
-        chart
-            .draw_series(LineSeries::new(
-                points.iter().map(|&i| (b.x[i], b.mean[i])),
-                color.stroke_width(2),
-            ))
-            .map_err(|e| err(&e))?
-            .label(label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-            });
-        for (i, k) in b.drops() {
-            if !(b.x[i].is_finite() && b.mean[i].is_finite()) {
-                continue;
-            }
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    (b.x[i], b.mean[i]),
-                    5,
-                    color.stroke_width(2),
-                )))
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("n = {k}"),
-                    (b.x[i], b.mean[i]),
-                    ("sans-serif", 14).into_font().color(&color),
-                )))
-                .map_err(|e| err(&e))?;
-        }
-        if let Some(w) = b.warmup_end.filter(|w| w.is_finite()) {
-            // Dashes of a fortieth of the y range, as separate segments.
-            let dash = (y1 - y0) / 40.0;
-            let mut y = y0;
-            while y < y1 {
-                let top = (y + dash * 0.6).min(y1);
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(w, y), (w, top)],
-                        color.stroke_width(2),
-                    )))
-                    .map_err(|e| err(&e))?;
-                y += dash;
-            }
-            // Labelled near the bottom, clear of the legend in the upper left.
-            if !labelled.contains(&w) {
-                labelled.push(w);
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        " warm-up ends".to_string(),
-                        (w, y0 + (y1 - y0) * 0.06),
-                        ("sans-serif", 13).into_font().color(&color),
-                    )))
-                    .map_err(|e| err(&e))?;
-            }
+}
+
+/// One series: its band (with more than one repetition), its mean line with a legend entry,
+/// the points where its number of repetitions falls, and the end of its warm-up (labelled
+/// unless a warm-up end at the same place is in `labelled`).
+fn draw_series(chart: &mut Chart<'_, '_>, s: &Series<'_>, labelled: &mut Vec<f64>) -> Drawn {
+    let (color, b) = (s.color, s.band);
+    let points: Vec<usize> = drawable(b).collect();
+    if points.is_empty() {
+        return Ok(());
+    }
+    if b.repetitions > 1 {
+        let mut outline: Vec<(f64, f64)> = points.iter().map(|&i| (b.x[i], b.lo[i])).collect();
+        outline.extend(points.iter().rev().map(|&i| (b.x[i], b.hi[i])));
+        chart.draw_series(std::iter::once(Polygon::new(
+            outline,
+            color.mix(0.2).filled(),
+        )))?;
+    }
+    let label = format!("{} (n = {})", s.label, b.repetitions);
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|&i| (b.x[i], b.mean[i])),
+            color.stroke_width(2),
+        ))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)));
+    draw_drops(chart, b, color)?;
+    if let Some(w) = b.warmup_end.filter(|w| w.is_finite()) {
+        draw_warmup_end(chart, w, color, !labelled.contains(&w))?;
+        if !labelled.contains(&w) {
+            labelled.push(w);
         }
     }
+    Ok(())
+}
+
+/// A circle and `n = k` where the number of repetitions of band `b` falls to k.
+fn draw_drops(chart: &mut Chart<'_, '_>, b: &Band, color: RGBColor) -> Drawn {
+    for (i, k) in b.drops() {
+        if !(b.x[i].is_finite() && b.mean[i].is_finite()) {
+            continue;
+        }
+        chart.draw_series(std::iter::once(Circle::new(
+            (b.x[i], b.mean[i]),
+            5,
+            color.stroke_width(2),
+        )))?;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("n = {k}"),
+            (b.x[i], b.mean[i]),
+            ("sans-serif", 14).into_font().color(&color),
+        )))?;
+    }
+    Ok(())
+}
+
+/// A dashed vertical line at `x = w`, the end of a warm-up, with ` warm-up ends` near the
+/// bottom when `label`.
+fn draw_warmup_end(chart: &mut Chart<'_, '_>, w: f64, color: RGBColor, label: bool) -> Drawn {
+    let (y0, y1) = (chart.y_range().start, chart.y_range().end);
+    // Dashes of a fortieth of the y range, as separate segments.
+    let dash = (y1 - y0) / 40.0;
+    let mut y = y0;
+    while y < y1 {
+        let top = (y + dash * 0.6).min(y1);
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(w, y), (w, top)],
+            color.stroke_width(2),
+        )))?;
+        y += dash;
+    }
+    // Labelled near the bottom, clear of the legend in the upper left.
+    if label {
+        chart.draw_series(std::iter::once(Text::new(
+            " warm-up ends".to_string(),
+            (w, y0 + (y1 - y0) * 0.06),
+            ("sans-serif", 13).into_font().color(&color),
+        )))?;
+    }
+    Ok(())
+}
+
+/// The legend, in the upper left.
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Drawn {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -299,9 +350,6 @@ pub fn line_chart(
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
 }
 
 #[cfg(test)]
