@@ -88,25 +88,7 @@ pub fn group(
         .iter()
         .map(|r| canonical(&r.provenance.run_dir))
         .collect();
-    let mut names: Vec<(PathBuf, &str)> = Vec::new();
-    for (dir, name) in &labelling.names {
-        let c = canonical(dir);
-        if !inputs.contains(&c) {
-            bail!(
-                "--label {}={name}: {} is not one of the run directories given",
-                dir.display(),
-                dir.display()
-            );
-        }
-        if name.is_empty() || name.contains('/') {
-            bail!(
-                "--label {}={name}: the name must be non-empty and without `/`",
-                dir.display()
-            );
-        }
-        names.push((c, name));
-    }
-
+    let names = scenario_names(labelling, &inputs)?;
     let mut agents: Vec<Agent> = Vec::new();
     let mut seen_dirs: HashMap<PathBuf, PathBuf> = HashMap::new();
     let mut seen_bytes: HashMap<u64, PathBuf> = HashMap::new();
@@ -145,42 +127,82 @@ pub fn group(
                 stage: run.stage.clone(),
                 reps: vec![run],
             }),
-            Some(agent) => {
-                let first = &agent.reps[0];
-                if let Some(d) = difference(first, &run) {
-                    let (a, b) = (
-                        first.provenance.run_dir.display(),
-                        run.provenance.run_dir.display(),
-                    );
-                    if !labelling.pool_different {
-                        bail!(
-                            "agent `{label}`: {a} and {b} ran different configurations (first difference: {d}); \
-                             refusing to pool them into one curve. Label one of them apart with --label DIR=NAME, \
-                             or pool them anyway with --pool-different"
-                        );
-                    }
-                    warnings.push(format!(
-                        "agent `{label}`: pooled {a} and {b} although their configurations differ (--pool-different; first difference: {d})"
-                    ));
-                }
-                let seed = run.provenance.seed;
-                if let Some(twin) = agent
-                    .reps
-                    .iter()
-                    .find(|r| seed.is_some() && r.provenance.seed == seed)
-                {
-                    warnings.push(format!(
-                        "agent `{label}`: {} and {} both ran seed {}: they are the same repetition run twice, not two independent ones, so the intervals are too narrow; pooled as given. Run the repetitions with different seeds (`--reps N` gives seed, seed+1, …), or report one of them",
-                        twin.dir.display(),
-                        run.dir.display(),
-                        seed.unwrap_or_default()
-                    ));
-                }
-                agent.reps.push(run);
-            }
+            Some(agent) => add_repetition(agent, run, labelling.pool_different, warnings)?,
         }
     }
     Ok(agents)
+}
+
+/// The scenario names of `--label DIR=NAME`, each with its run directory made canonical.
+/// Errors when a directory is not among `inputs` (the stages' canonical run directories) or a
+/// name is empty or holds `/`.
+fn scenario_names<'a>(
+    labelling: &'a Labelling,
+    inputs: &[PathBuf],
+) -> Result<Vec<(PathBuf, &'a str)>> {
+    let mut names = Vec::new();
+    for (dir, name) in &labelling.names {
+        let c = canonical(dir);
+        if !inputs.contains(&c) {
+            bail!(
+                "--label {}={name}: {} is not one of the run directories given",
+                dir.display(),
+                dir.display()
+            );
+        }
+        if name.is_empty() || name.contains('/') {
+            bail!(
+                "--label {}={name}: the name must be non-empty and without `/`",
+                dir.display()
+            );
+        }
+        names.push((c, name.as_str()));
+    }
+    Ok(names)
+}
+
+/// Adds `run` to `agent`'s repetitions. Errors when it ran another configuration than the
+/// agent's first repetition, unless `pool_different` (then a warning says so); warns when it
+/// ran the seed of a repetition the agent already has.
+fn add_repetition(
+    agent: &mut Agent,
+    run: StageRun,
+    pool_different: bool,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    let label = &agent.label;
+    let first = &agent.reps[0];
+    if let Some(d) = difference(first, &run) {
+        let (a, b) = (
+            first.provenance.run_dir.display(),
+            run.provenance.run_dir.display(),
+        );
+        if !pool_different {
+            bail!(
+                "agent `{label}`: {a} and {b} ran different configurations (first difference: {d}); \
+                 refusing to pool them into one curve. Label one of them apart with --label DIR=NAME, \
+                 or pool them anyway with --pool-different"
+            );
+        }
+        warnings.push(format!(
+            "agent `{label}`: pooled {a} and {b} although their configurations differ (--pool-different; first difference: {d})"
+        ));
+    }
+    let seed = run.provenance.seed;
+    if let Some(twin) = agent
+        .reps
+        .iter()
+        .find(|r| seed.is_some() && r.provenance.seed == seed)
+    {
+        warnings.push(format!(
+            "agent `{label}`: {} and {} both ran seed {}: they are the same repetition run twice, not two independent ones, so the intervals are too narrow; pooled as given. Run the repetitions with different seeds (`--reps N` gives seed, seed+1, …), or report one of them",
+            twin.dir.display(),
+            run.dir.display(),
+            seed.unwrap_or_default()
+        ));
+    }
+    agent.reps.push(run);
+    Ok(())
 }
 
 #[cfg(test)]
