@@ -409,59 +409,14 @@ pub fn read_run_dir(run_dir: &Path, warnings: &mut Vec<String>) -> Result<Vec<St
     let base_seed = config::seed(&scenario).or_else(|| meta.as_ref()?.get("seed")?.as_u64());
     let mut runs = Vec::new();
     for (k, rep) in repetition_dirs(run_dir)? {
-        let mut stages: Vec<(usize, String, PathBuf)> = std::fs::read_dir(&rep)
-            .with_context(|| format!("listing {}", rep.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join("episodes.csv").is_file())
-            .map(|p| {
-                let stage = p
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                let index = config::stage(&scenario, &stage).map_or(usize::MAX, |(i, _)| i);
-                (index, stage, p)
-            })
-            .collect();
-        stages.sort();
-        for (index, stage, dir) in stages {
-            let (episodes, fingerprint) = read_episodes(&dir.join("episodes.csv"), warnings)?;
-            let eval_path = dir.join("eval.csv");
-            let evals = if eval_path.is_file() {
-                read_evals(&eval_path, warnings)?
-            } else {
-                Vec::new()
+        for (index, stage, dir) in train_stage_dirs(&rep, &scenario)? {
+            let provenance = Provenance {
+                run_dir: run_dir.to_path_buf(),
+                scenario: name.clone(),
+                seed: base_seed.map(|s| s + k.unwrap_or(0)),
+                ..stage_provenance(&scenario, &stage, index)
             };
-            let shaping_path = dir.join("shaping.csv");
-            let shaping_log = if shaping_path.is_file() {
-                Some(read_shaping_log(&shaping_path)?)
-            } else {
-                None
-            };
-            let stage_config = config::stage(&scenario, &stage).map(|(_, s)| s.clone());
-            let (warmup, warmup_source) = stage_config
-                .as_ref()
-                .map_or((0, config::WarmupSource::None), config::warmup);
-            runs.push(StageRun {
-                provenance: Provenance {
-                    warmup,
-                    warmup_source,
-                    seed_from: stage_config.as_ref().and_then(config::seed_from),
-                    scenario_config: Some(scenario.clone()),
-                    run_dir: run_dir.to_path_buf(),
-                    scenario: name.clone(),
-                    seed: base_seed.map(|s| s + k.unwrap_or(0)),
-                    stage_index: (index != usize::MAX).then_some(index),
-                    action_repeat: stage_config.as_ref().map_or(1, config::action_repeat),
-                    stage_config,
-                    env_config: config::env(&scenario).cloned(),
-                },
-                stage,
-                dir,
-                episodes,
-                evals,
-                shaping_log,
-                fingerprint,
-            });
+            runs.push(read_stage(stage, dir, provenance, warnings)?);
         }
     }
     if runs.is_empty() {
@@ -473,6 +428,80 @@ pub fn read_run_dir(run_dir: &Path, warnings: &mut Vec<String>) -> Result<Vec<St
         );
     }
     Ok(runs)
+}
+
+/// The Train stages of repetition directory `rep` (those with an `episodes.csv`): each stage's
+/// position in `scenario` (`usize::MAX` when it has none), name and directory, in the
+/// scenario's order.
+fn train_stage_dirs(rep: &Path, scenario: &Value) -> Result<Vec<(usize, String, PathBuf)>> {
+    let mut stages: Vec<(usize, String, PathBuf)> = std::fs::read_dir(rep)
+        .with_context(|| format!("listing {}", rep.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("episodes.csv").is_file())
+        .map(|p| {
+            let stage = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let index = config::stage(scenario, &stage).map_or(usize::MAX, |(i, _)| i);
+            (index, stage, p)
+        })
+        .collect();
+    stages.sort();
+    Ok(stages)
+}
+
+/// What `scenario` says of its stage `stage` at position `index` (`usize::MAX`: none): its
+/// entry, warm-up, `seed_from` and action repeat, and the env. The run directory, scenario
+/// name and seed are left to the caller.
+fn stage_provenance(scenario: &Value, stage: &str, index: usize) -> Provenance {
+    let stage_config = config::stage(scenario, stage).map(|(_, s)| s.clone());
+    let (warmup, warmup_source) = stage_config
+        .as_ref()
+        .map_or((0, config::WarmupSource::None), config::warmup);
+    Provenance {
+        warmup,
+        warmup_source,
+        seed_from: stage_config.as_ref().and_then(config::seed_from),
+        scenario_config: Some(scenario.clone()),
+        stage_index: (index != usize::MAX).then_some(index),
+        action_repeat: stage_config.as_ref().map_or(1, config::action_repeat),
+        stage_config,
+        env_config: config::env(scenario).cloned(),
+        ..Provenance::default()
+    }
+}
+
+/// Reads the tables of Train stage `stage` in `dir` (`episodes.csv`, and `eval.csv` and
+/// `shaping.csv` where present); rows left out go to `warnings`.
+fn read_stage(
+    stage: String,
+    dir: PathBuf,
+    provenance: Provenance,
+    warnings: &mut Vec<String>,
+) -> Result<StageRun> {
+    let (episodes, fingerprint) = read_episodes(&dir.join("episodes.csv"), warnings)?;
+    let eval_path = dir.join("eval.csv");
+    let evals = if eval_path.is_file() {
+        read_evals(&eval_path, warnings)?
+    } else {
+        Vec::new()
+    };
+    let shaping_path = dir.join("shaping.csv");
+    let shaping_log = if shaping_path.is_file() {
+        Some(read_shaping_log(&shaping_path)?)
+    } else {
+        None
+    };
+    Ok(StageRun {
+        stage,
+        dir,
+        episodes,
+        evals,
+        shaping_log,
+        provenance,
+        fingerprint,
+    })
 }
 
 #[cfg(test)]
