@@ -140,57 +140,12 @@ fn paired(
 /// `seed` and the two labels.
 pub fn compare(a: &AgentSummary, b: &AgentSummary, resamples: usize, seed: u64) -> Comparison {
     let seeds = common_seeds(a, b);
-    let mut test = PermutationTest {
-        p_value: 1.0,
-        exact: true,
-        permutations: 1,
+    let diff = |what: &str, ea: &Estimate, eb: &Estimate| {
+        difference((a, b), what, (ea, eb), seeds.as_deref(), resamples, seed)
     };
-    let mut diff = |what: &str, ea: &Estimate, eb: &Estimate| {
-        let key = |part: &str| {
-            stats::derive_seed(seed, &format!("{} - {}/{what}/{part}", a.name, b.name))
-        };
-        let (interval, t, per_seed) = match &seeds {
-            Some(seeds) => {
-                let d = paired(a, b, ea, eb, seeds);
-                let finite: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
-                (
-                    stats::bootstrap_ci(&finite, resamples, key("interval")),
-                    permutation::sign_flip_with(
-                        &finite,
-                        (resamples as u64).max(permutation::EXACT_SIGN_FLIPS),
-                        resamples,
-                        key("test"),
-                    ),
-                    Some(d),
-                )
-            }
-            None => {
-                let (x, y) = (finite(&ea.per_repetition), finite(&eb.per_repetition));
-                (
-                    stats::bootstrap_diff_ci(&x, &y, resamples, key("interval")),
-                    permutation::label_permutation(&x, &y, resamples, key("test")),
-                    None,
-                )
-            }
-        };
-        test = t;
-        let interval = interval.unwrap_or(stats::Interval {
-            mean: f64::NAN,
-            lo: f64::NAN,
-            hi: f64::NAN,
-        });
-        Difference {
-            difference: interval.mean,
-            lo: interval.lo,
-            hi: interval.hi,
-            p_value: t.p_value,
-            exact: t.exact,
-            per_seed,
-        }
-    };
-    let early_return = diff("early", &a.early_return, &b.early_return);
-    let auc = diff("auc", &a.auc, &b.auc);
-    let final_return = diff("final", &a.final_return, &b.final_return);
+    let (early_return, _) = diff("early", &a.early_return, &b.early_return);
+    let (auc, _) = diff("auc", &a.auc, &b.auc);
+    let (final_return, test) = diff("final", &a.final_return, &b.final_return);
     Comparison {
         a: a.name.clone(),
         b: b.name.clone(),
@@ -209,6 +164,59 @@ pub fn compare(a: &AgentSummary, b: &AgentSummary, resamples: usize, seed: u64) 
         streams: None,
         verdict: None,
     }
+}
+
+/// A − B of one number, `ea` of agent `a` against `eb` of agent `b` (`what` names it in the
+/// seeds of its draws), paired by `seeds` when given: the difference with its bootstrap
+/// interval and the permutation test it was tested with.
+fn difference(
+    (a, b): (&AgentSummary, &AgentSummary),
+    what: &str,
+    (ea, eb): (&Estimate, &Estimate),
+    seeds: Option<&[u64]>,
+    resamples: usize,
+    seed: u64,
+) -> (Difference, PermutationTest) {
+    let key =
+        |part: &str| stats::derive_seed(seed, &format!("{} - {}/{what}/{part}", a.name, b.name));
+    let (interval, test, per_seed) = match seeds {
+        Some(seeds) => {
+            let d = paired(a, b, ea, eb, seeds);
+            let values = finite(&d);
+            (
+                stats::bootstrap_ci(&values, resamples, key("interval")),
+                permutation::sign_flip_with(
+                    &values,
+                    (resamples as u64).max(permutation::EXACT_SIGN_FLIPS),
+                    resamples,
+                    key("test"),
+                ),
+                Some(d),
+            )
+        }
+        None => {
+            let (x, y) = (finite(&ea.per_repetition), finite(&eb.per_repetition));
+            (
+                stats::bootstrap_diff_ci(&x, &y, resamples, key("interval")),
+                permutation::label_permutation(&x, &y, resamples, key("test")),
+                None,
+            )
+        }
+    };
+    let interval = interval.unwrap_or(stats::Interval {
+        mean: f64::NAN,
+        lo: f64::NAN,
+        hi: f64::NAN,
+    });
+    let difference = Difference {
+        difference: interval.mean,
+        lo: interval.lo,
+        hi: interval.hi,
+        p_value: test.p_value,
+        exact: test.exact,
+        per_seed,
+    };
+    (difference, test)
 }
 
 /// The finite values of `xs`.
@@ -233,90 +241,119 @@ pub fn add_verdicts(comparisons: &mut [Comparison], agents: &[AgentSummary], ses
         let (Some(a), Some(b)) = (find(&c.a), find(&c.b)) else {
             continue;
         };
-        let (d, x, y): (Vec<f64>, Vec<f64>, Vec<f64>) = match &c.early_return.per_seed {
-            Some(d) => (finite(d), Vec::new(), Vec::new()),
-            None => (
-                Vec::new(),
-                finite(&a.early_return.per_repetition),
-                finite(&b.early_return.per_repetition),
-            ),
-        };
-        let n = if c.paired { d.len() } else { x.len() + y.len() };
-        let run_tost = |delta: f64| {
-            if c.paired {
-                verdict::tost_paired(&d, delta)
-            } else {
-                verdict::tost_unpaired(&x, &y, delta)
-            }
-        };
-        let tost = sesoi.and_then(run_tost);
-        let interval90 = run_tost(f64::INFINITY).map(|t| [t.lo90, t.hi90]);
-        let difference = c.early_return.difference;
-        let word = verdict::classify(difference, holm_p, tost.map(|t| t.equivalent));
-        let mut notes = Vec::new();
-        let smallest_p = c.paired.then(|| verdict::smallest_sign_flip_p(d.len()));
-        if let Some(p) = smallest_p.filter(|_| c.early_return.exact) {
-            if p >= verdict::ALPHA {
-                notes.push(format!(
-                    "with {} pairs the smallest exact p is {p:.4}: better or worse cannot be reached",
-                    d.len()
-                ));
-            }
-        }
-        if sesoi.is_none() {
-            notes.push("no --sesoi: equivalence not tested".into());
-        } else if tost.is_none() {
-            notes.push("fewer than two values a side: equivalence not tested".into());
-        }
-        if let Some(s) = &c.streams {
-            if c.paired && !s.shared {
-                notes.push(format!(
-                    "pairs do not share random streams ({}): the difference includes two draws of initialisation, exploration and tracks",
-                    s.reason
-                ));
-            }
-        }
-        let inside = [a, b].iter().any(|s| s.window.inside_warmup);
-        for s in [a, b] {
-            if let Some(flag) = s.window.flag() {
-                notes.push(format!("{}: {flag}", s.name));
-            }
-        }
-        let b_learned = b.learning.learned;
-        let shaping_verdict = if inside {
-            "no verdict: the window lies inside the warm-up".to_string()
-        } else {
-            match b_learned {
-                Learned::Yes => word.as_str().to_string(),
-                Learned::No => "no verdict: B did not learn".to_string(),
-                Learned::Unknown => format!(
-                    "no verdict: B's learning is unknown ({})",
-                    b.learning.reason
-                ),
-            }
-        };
-        let window = if a.window.words == b.window.words {
-            a.window.words.clone()
-        } else {
-            format!("A: {}; B: {}", a.window.words, b.window.words)
-        };
-        c.verdict = Some(Verdict {
-            window,
-            n,
-            difference,
-            interval90,
-            p_value: c.early_return.p_value,
-            exact: c.early_return.exact,
-            smallest_p,
-            holm_p,
-            family,
-            tost,
-            word,
-            b_learned,
-            shaping_verdict,
-            notes,
-        });
+        c.verdict = Some(window_verdict(c, (a, b), (holm_p, family), sesoi));
     }
+}
+
+/// The verdict on comparison `c` of agents `a` and `b`, whose Holm-adjusted p-value is
+/// `holm_p` in a family of `family` comparisons, with TOST within ±`sesoi` when given.
+fn window_verdict(
+    c: &Comparison,
+    (a, b): (&AgentSummary, &AgentSummary),
+    (holm_p, family): (f64, usize),
+    sesoi: Option<f64>,
+) -> Verdict {
+    // The per-seed differences (paired), or A's and B's window returns (unpaired).
+    let (d, x, y): (Vec<f64>, Vec<f64>, Vec<f64>) = match &c.early_return.per_seed {
+        Some(d) => (finite(d), Vec::new(), Vec::new()),
+        None => (
+            Vec::new(),
+            finite(&a.early_return.per_repetition),
+            finite(&b.early_return.per_repetition),
+        ),
+    };
+    let run_tost = |delta: f64| {
+        if c.paired {
+            verdict::tost_paired(&d, delta)
+        } else {
+            verdict::tost_unpaired(&x, &y, delta)
+        }
+    };
+    let tost = sesoi.and_then(run_tost);
+    let difference = c.early_return.difference;
+    let word = verdict::classify(difference, holm_p, tost.map(|t| t.equivalent));
+    let smallest_p = c.paired.then(|| verdict::smallest_sign_flip_p(d.len()));
+    Verdict {
+        window: window_words(a, b),
+        n: if c.paired { d.len() } else { x.len() + y.len() },
+        difference,
+        interval90: run_tost(f64::INFINITY).map(|t| [t.lo90, t.hi90]),
+        p_value: c.early_return.p_value,
+        exact: c.early_return.exact,
+        smallest_p,
+        holm_p,
+        family,
+        tost,
+        word,
+        b_learned: b.learning.learned,
+        shaping_verdict: shaping_verdict(word, a, b),
+        notes: notes(c, (a, b), (smallest_p, d.len()), sesoi, tost.is_some()),
+    }
+}
+
+/// The window of a verdict in words: A's, or A's and B's when they differ.
+fn window_words(a: &AgentSummary, b: &AgentSummary) -> String {
+    if a.window.words == b.window.words {
+        a.window.words.clone()
+    } else {
+        format!("A: {}; B: {}", a.window.words, b.window.words)
+    }
+}
+
+/// The verdict as the summary prints it: `word` where B learned and the window is not inside
+/// a warm-up, else `no verdict` and why.
+fn shaping_verdict(word: Word, a: &AgentSummary, b: &AgentSummary) -> String {
+    if [a, b].iter().any(|s| s.window.inside_warmup) {
+        return "no verdict: the window lies inside the warm-up".to_string();
+    }
+    match b.learning.learned {
+        Learned::Yes => word.as_str().to_string(),
+        Learned::No => "no verdict: B did not learn".to_string(),
+        Learned::Unknown => format!(
+            "no verdict: B's learning is unknown ({})",
+            b.learning.reason
+        ),
+    }
+}
+
+/// The caveats of the verdict on `c` (agents `a` and `b`): too few pairs (`pairs`, whose
+/// exact test cannot go below `smallest_p`) for p < 0.05, equivalence not tested (no `sesoi`,
+/// or not `tested`), pairs that do not share random streams, and windows reaching into a
+/// warm-up.
+fn notes(
+    c: &Comparison,
+    (a, b): (&AgentSummary, &AgentSummary),
+    (smallest_p, pairs): (Option<f64>, usize),
+    sesoi: Option<f64>,
+    tested: bool,
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    if let Some(p) = smallest_p.filter(|_| c.early_return.exact) {
+        if p >= verdict::ALPHA {
+            notes.push(format!(
+                "with {pairs} pairs the smallest exact p is {p:.4}: better or worse cannot be reached"
+            ));
+        }
+    }
+    if sesoi.is_none() {
+        notes.push("no --sesoi: equivalence not tested".into());
+    } else if !tested {
+        notes.push("fewer than two values a side: equivalence not tested".into());
+    }
+    if let Some(s) = &c.streams {
+        if c.paired && !s.shared {
+            notes.push(format!(
+                "pairs do not share random streams ({}): the difference includes two draws of initialisation, exploration and tracks",
+                s.reason
+            ));
+        }
+    }
+    for s in [a, b] {
+        if let Some(flag) = s.window.flag() {
+            notes.push(format!("{}: {flag}", s.name));
+        }
+    }
+    notes
 }
 
 #[cfg(test)]
