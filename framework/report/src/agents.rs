@@ -75,8 +75,9 @@ fn difference(a: &StageRun, b: &StageRun) -> Option<config::Difference> {
 }
 
 /// Groups Train stages into agents (in order of first appearance). Stages without a single
-/// episode are left out, and a stage already seen (same directory, or same `episodes.csv`
-/// bytes) is counted once, each with a warning. Errors when repetitions of one label ran
+/// episode are left out, each with a warning, and a stage already seen (same directory, or
+/// same `episodes.csv` bytes) is counted once, with one warning per stage reached again (after
+/// the other warnings), however often it was. Errors when repetitions of one label ran
 /// different configurations and `labelling.pool_different` is off, or when a `--label`
 /// directory is not among the stages' run directories.
 pub fn group(
@@ -92,6 +93,8 @@ pub fn group(
     let mut agents: Vec<Agent> = Vec::new();
     let mut seen_dirs: HashMap<PathBuf, PathBuf> = HashMap::new();
     let mut seen_bytes: HashMap<u64, PathBuf> = HashMap::new();
+    // Each stage reached again, with the stage directories that reached it again.
+    let mut again: Vec<(PathBuf, Vec<PathBuf>)> = Vec::new();
     for (run, run_dir) in runs.into_iter().zip(inputs) {
         if run.episodes.is_empty() {
             warnings.push(format!(
@@ -105,11 +108,10 @@ pub fn group(
             .get(&dir)
             .or_else(|| seen_bytes.get(&run.fingerprint))
         {
-            warnings.push(format!(
-                "{} is the same stage as {} (the same directory given twice, or a stage reused from the artifact cache); counted once",
-                run.dir.display(),
-                first.display()
-            ));
+            match again.iter_mut().find(|(f, _)| f == first) {
+                Some((_, dirs)) => dirs.push(run.dir),
+                None => again.push((first.clone(), vec![run.dir])),
+            }
             continue;
         }
         seen_dirs.insert(dir, run.dir.clone());
@@ -130,7 +132,27 @@ pub fn group(
             Some(agent) => add_repetition(agent, run, labelling.pool_different, warnings)?,
         }
     }
+    warnings.extend(again.iter().map(|(first, dirs)| reached_again(first, dirs)));
     Ok(agents)
+}
+
+/// The warning about stage `first` reached again by the stage directories `again`.
+fn reached_again(first: &Path, again: &[PathBuf]) -> String {
+    let why = "the same directory given twice, or a stage reused from the artifact cache";
+    match again {
+        [one] => format!(
+            "{} is the same stage as {} ({why}); counted once",
+            one.display(),
+            first.display()
+        ),
+        _ => format!(
+            "{} repetitions are the same stage as {} (first {}, last {}; {why}); counted once",
+            again.len(),
+            first.display(),
+            again[0].display(),
+            again[again.len() - 1].display()
+        ),
+    }
 }
 
 /// The scenario names of `--label DIR=NAME`, each with its run directory made canonical.
@@ -313,7 +335,6 @@ mod tests {
         let agents = group(
             vec![
                 run("a", "dqn", "ground", 1e-3, 1),
-                run("a", "dqn", "ground", 1e-3, 1),
                 run("c", "dqn", "ground", 1e-3, 1),
             ],
             &Labelling::default(),
@@ -321,10 +342,35 @@ mod tests {
         )
         .unwrap();
         assert_eq!(agents[0].reps.len(), 1);
-        assert_eq!(w.len(), 2, "{w:?}");
-        assert!(
-            w[1].contains("c/ground is the same stage as a/ground"),
-            "{w:?}"
+        assert_eq!(
+            w,
+            ["c/ground is the same stage as a/ground (the same directory given twice, or a stage reused from the artifact cache); counted once"]
+        );
+    }
+
+    #[test]
+    fn a_stage_reached_again_and_again_is_one_warning() {
+        let mut w = Vec::new();
+        // a/ground twice (the same directory), c/ground and d/ground with its bytes, and
+        // b/ground, another stage, between them.
+        let agents = group(
+            vec![
+                run("a", "dqn", "ground", 1e-3, 1),
+                run("a", "dqn", "ground", 1e-3, 1),
+                run("c", "dqn", "ground", 1e-3, 1),
+                run("b", "dqn", "ground", 1e-3, 2),
+                run("d", "dqn", "ground", 1e-3, 1),
+            ],
+            &Labelling::default(),
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(agents.len(), 1);
+        let dirs: Vec<_> = agents[0].reps.iter().map(|r| r.dir.clone()).collect();
+        assert_eq!(dirs, [PathBuf::from("a/ground"), PathBuf::from("b/ground")]);
+        assert_eq!(
+            w,
+            ["3 repetitions are the same stage as a/ground (first a/ground, last d/ground; the same directory given twice, or a stage reused from the artifact cache); counted once"]
         );
     }
 }
