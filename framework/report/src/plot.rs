@@ -357,6 +357,15 @@ mod tests {
     use super::*;
 
     #[test]
+    fn count_axes_have_whole_ticks_at_most_one_per_unit() {
+        assert_eq!(count_format(&50.0), "50");
+        assert_eq!(count_format(&2.4999), "2");
+        assert_eq!(count_ticks(333.0), 10);
+        assert_eq!(count_ticks(3.0), 4);
+        assert_eq!(count_ticks(0.5), 2);
+    }
+
+    #[test]
     fn tick_labels_have_the_decimals_the_range_needs() {
         assert_eq!(tick_format(1000.0)(&200.0), "200");
         assert_eq!(tick_format(9.0)(&2.5), "2.5");

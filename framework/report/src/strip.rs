@@ -2,7 +2,7 @@
 //! `V(Z(s))` and the shaping `F` of its step written under it, above a chart of both over the
 //! whole episode — what the abstraction values, as a user sees it.
 
-use crate::plot::{centred, register_font, tick_format, PALETTE};
+use crate::plot::{centred, count_format, count_ticks, register_font, tick_format, PALETTE};
 use anyhow::{anyhow, ensure, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -153,6 +153,8 @@ fn draw_over_episode(
     let y_fmt = tick_format(hi - lo);
     chart
         .configure_mesh()
+        .x_labels(count_ticks(steps))
+        .x_label_formatter(&count_format)
         .x_desc("step")
         .y_label_formatter(&y_fmt)
         .label_style(("sans-serif", 13))
