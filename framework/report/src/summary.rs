@@ -1,6 +1,6 @@
 //! A report as a whole: its settings, inputs and figures, every agent's numbers and every
-//! comparison with its verdict, the methods in words; rendered as `summary.json` and
-//! `summary.md`.
+//! comparison with its verdict, the methods in words. `summary.json` is a [`Summary`]
+//! serialised; `summary.md` is one rendered (module `markdown`).
 
 use crate::agent_summary::AgentSummary;
 use crate::compare::Comparison;
