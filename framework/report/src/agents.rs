@@ -75,8 +75,9 @@ fn difference(a: &StageRun, b: &StageRun) -> Option<config::Difference> {
 }
 
 /// Groups Train stages into agents (in order of first appearance). Stages without a single
-/// episode are left out, and a stage already seen (same directory, or same `episodes.csv`
-/// bytes) is counted once, each with a warning. Errors when repetitions of one label ran
+/// episode are left out, each with a warning, and a stage already seen (same directory, or
+/// same `episodes.csv` bytes) is counted once, with one warning per stage reached again (after
+/// the other warnings), however often it was. Errors when repetitions of one label ran
 /// different configurations and `labelling.pool_different` is off, or when a `--label`
 /// directory is not among the stages' run directories.
 pub fn group(
@@ -88,28 +89,12 @@ pub fn group(
         .iter()
         .map(|r| canonical(&r.provenance.run_dir))
         .collect();
-    let mut names: Vec<(PathBuf, &str)> = Vec::new();
-    for (dir, name) in &labelling.names {
-        let c = canonical(dir);
-        if !inputs.contains(&c) {
-            bail!(
-                "--label {}={name}: {} is not one of the run directories given",
-                dir.display(),
-                dir.display()
-            );
-        }
-        if name.is_empty() || name.contains('/') {
-            bail!(
-                "--label {}={name}: the name must be non-empty and without `/`",
-                dir.display()
-            );
-        }
-        names.push((c, name));
-    }
-
+    let names = scenario_names(labelling, &inputs)?;
     let mut agents: Vec<Agent> = Vec::new();
     let mut seen_dirs: HashMap<PathBuf, PathBuf> = HashMap::new();
     let mut seen_bytes: HashMap<u64, PathBuf> = HashMap::new();
+    // Each stage reached again, with the stage directories that reached it again.
+    let mut again: Vec<(PathBuf, Vec<PathBuf>)> = Vec::new();
     for (run, run_dir) in runs.into_iter().zip(inputs) {
         if run.episodes.is_empty() {
             warnings.push(format!(
@@ -123,11 +108,10 @@ pub fn group(
             .get(&dir)
             .or_else(|| seen_bytes.get(&run.fingerprint))
         {
-            warnings.push(format!(
-                "{} is the same stage as {} (the same directory given twice, or a stage reused from the artifact cache); counted once",
-                run.dir.display(),
-                first.display()
-            ));
+            match again.iter_mut().find(|(f, _)| f == first) {
+                Some((_, dirs)) => dirs.push(run.dir),
+                None => again.push((first.clone(), vec![run.dir])),
+            }
             continue;
         }
         seen_dirs.insert(dir, run.dir.clone());
@@ -145,42 +129,102 @@ pub fn group(
                 stage: run.stage.clone(),
                 reps: vec![run],
             }),
-            Some(agent) => {
-                let first = &agent.reps[0];
-                if let Some(d) = difference(first, &run) {
-                    let (a, b) = (
-                        first.provenance.run_dir.display(),
-                        run.provenance.run_dir.display(),
-                    );
-                    if !labelling.pool_different {
-                        bail!(
-                            "agent `{label}`: {a} and {b} ran different configurations (first difference: {d}); \
-                             refusing to pool them into one curve. Label one of them apart with --label DIR=NAME, \
-                             or pool them anyway with --pool-different"
-                        );
-                    }
-                    warnings.push(format!(
-                        "agent `{label}`: pooled {a} and {b} although their configurations differ (--pool-different; first difference: {d})"
-                    ));
-                }
-                let seed = run.provenance.seed;
-                if let Some(twin) = agent
-                    .reps
-                    .iter()
-                    .find(|r| seed.is_some() && r.provenance.seed == seed)
-                {
-                    warnings.push(format!(
-                        "agent `{label}`: {} and {} both ran seed {}: they are the same repetition run twice, not two independent ones, so the intervals are too narrow; pooled as given. Run the repetitions with different seeds (`--reps N` gives seed, seed+1, …), or report one of them",
-                        twin.dir.display(),
-                        run.dir.display(),
-                        seed.unwrap_or_default()
-                    ));
-                }
-                agent.reps.push(run);
-            }
+            Some(agent) => add_repetition(agent, run, labelling.pool_different, warnings)?,
         }
     }
+    warnings.extend(again.iter().map(|(first, dirs)| reached_again(first, dirs)));
     Ok(agents)
+}
+
+/// The warning about stage `first` reached again by the stage directories `again`.
+fn reached_again(first: &Path, again: &[PathBuf]) -> String {
+    let why = "the same directory given twice, or a stage reused from the artifact cache";
+    match again {
+        [one] => format!(
+            "{} is the same stage as {} ({why}); counted once",
+            one.display(),
+            first.display()
+        ),
+        _ => format!(
+            "{} repetitions are the same stage as {} (first {}, last {}; {why}); counted once",
+            again.len(),
+            first.display(),
+            again[0].display(),
+            again[again.len() - 1].display()
+        ),
+    }
+}
+
+/// The scenario names of `--label DIR=NAME`, each with its run directory made canonical.
+/// Errors when a directory is not among `inputs` (the stages' canonical run directories) or a
+/// name is empty or holds `/`.
+fn scenario_names<'a>(
+    labelling: &'a Labelling,
+    inputs: &[PathBuf],
+) -> Result<Vec<(PathBuf, &'a str)>> {
+    let mut names = Vec::new();
+    for (dir, name) in &labelling.names {
+        let c = canonical(dir);
+        if !inputs.contains(&c) {
+            bail!(
+                "--label {}={name}: {} is not one of the run directories given",
+                dir.display(),
+                dir.display()
+            );
+        }
+        if name.is_empty() || name.contains('/') {
+            bail!(
+                "--label {}={name}: the name must be non-empty and without `/`",
+                dir.display()
+            );
+        }
+        names.push((c, name.as_str()));
+    }
+    Ok(names)
+}
+
+/// Adds `run` to `agent`'s repetitions. Errors when it ran another configuration than the
+/// agent's first repetition, unless `pool_different` (then a warning says so); warns when it
+/// ran the seed of a repetition the agent already has.
+fn add_repetition(
+    agent: &mut Agent,
+    run: StageRun,
+    pool_different: bool,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    let label = &agent.label;
+    let first = &agent.reps[0];
+    if let Some(d) = difference(first, &run) {
+        let (a, b) = (
+            first.provenance.run_dir.display(),
+            run.provenance.run_dir.display(),
+        );
+        if !pool_different {
+            bail!(
+                "agent `{label}`: {a} and {b} ran different configurations (first difference: {d}); \
+                 refusing to pool them into one curve. Label one of them apart with --label DIR=NAME, \
+                 or pool them anyway with --pool-different"
+            );
+        }
+        warnings.push(format!(
+            "agent `{label}`: pooled {a} and {b} although their configurations differ (--pool-different; first difference: {d})"
+        ));
+    }
+    let seed = run.provenance.seed;
+    if let Some(twin) = agent
+        .reps
+        .iter()
+        .find(|r| seed.is_some() && r.provenance.seed == seed)
+    {
+        warnings.push(format!(
+            "agent `{label}`: {} and {} both ran seed {}: they are the same repetition run twice, not two independent ones, so the intervals are too narrow; pooled as given. Run the repetitions with different seeds (`--reps N` gives seed, seed+1, …), or report one of them",
+            twin.dir.display(),
+            run.dir.display(),
+            seed.unwrap_or_default()
+        ));
+    }
+    agent.reps.push(run);
+    Ok(())
 }
 
 #[cfg(test)]
@@ -291,7 +335,6 @@ mod tests {
         let agents = group(
             vec![
                 run("a", "dqn", "ground", 1e-3, 1),
-                run("a", "dqn", "ground", 1e-3, 1),
                 run("c", "dqn", "ground", 1e-3, 1),
             ],
             &Labelling::default(),
@@ -299,10 +342,35 @@ mod tests {
         )
         .unwrap();
         assert_eq!(agents[0].reps.len(), 1);
-        assert_eq!(w.len(), 2, "{w:?}");
-        assert!(
-            w[1].contains("c/ground is the same stage as a/ground"),
-            "{w:?}"
+        assert_eq!(
+            w,
+            ["c/ground is the same stage as a/ground (the same directory given twice, or a stage reused from the artifact cache); counted once"]
+        );
+    }
+
+    #[test]
+    fn a_stage_reached_again_and_again_is_one_warning() {
+        let mut w = Vec::new();
+        // a/ground twice (the same directory), c/ground and d/ground with its bytes, and
+        // b/ground, another stage, between them.
+        let agents = group(
+            vec![
+                run("a", "dqn", "ground", 1e-3, 1),
+                run("a", "dqn", "ground", 1e-3, 1),
+                run("c", "dqn", "ground", 1e-3, 1),
+                run("b", "dqn", "ground", 1e-3, 2),
+                run("d", "dqn", "ground", 1e-3, 1),
+            ],
+            &Labelling::default(),
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(agents.len(), 1);
+        let dirs: Vec<_> = agents[0].reps.iter().map(|r| r.dir.clone()).collect();
+        assert_eq!(dirs, [PathBuf::from("a/ground"), PathBuf::from("b/ground")]);
+        assert_eq!(
+            w,
+            ["3 repetitions are the same stage as a/ground (first a/ground, last d/ground; the same directory given twice, or a stage reused from the artifact cache); counted once"]
         );
     }
 }
