@@ -3,7 +3,6 @@
 use dfdx::prelude::*;
 use rand::Rng;
 
-use super::autograd;
 use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::activation::Activation;
@@ -81,15 +80,7 @@ impl<E: Float> Conv2d<E> {
             "Conv2d: input shape does not match the layer"
         );
         let out_shape = (n, self.out_channels(), g.out_h, g.out_w);
-        autograd::apply(x, out_shape, |xs, taped| {
-            let y = self.layer.forward_buf(&xs);
-            let backward = taped.then(|| {
-                let handle = self.layer.backward_handle();
-                let y = y.clone();
-                move |dy| handle.backward(&xs, &y, dy, true)
-            });
-            (y, backward)
-        })
+        self.layer.forward_tensor(x, out_shape)
     }
 }
 

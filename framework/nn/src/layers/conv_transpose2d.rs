@@ -4,7 +4,6 @@
 use dfdx::prelude::*;
 use rand::Rng;
 
-use super::autograd;
 use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::activation::Activation;
@@ -96,15 +95,7 @@ impl<E: Float> ConvTranspose2d<E> {
             "ConvTranspose2d: input shape does not match the layer"
         );
         let out_shape = (n, g.channels, g.height, g.width);
-        autograd::apply(x, out_shape, |xs, taped| {
-            let y = self.layer.forward_buf(&xs);
-            let backward = taped.then(|| {
-                let handle = self.layer.backward_handle();
-                let y = y.clone();
-                move |dy| handle.backward(&xs, &y, dy, true)
-            });
-            (y, backward)
-        })
+        self.layer.forward_tensor(x, out_shape)
     }
 }
 

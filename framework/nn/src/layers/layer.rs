@@ -2,8 +2,10 @@
 
 use std::sync::{Arc, Mutex};
 
+use dfdx::prelude::{Cpu, Shape, Tape, Tensor};
 use rand::Rng;
 
+use super::autograd;
 use crate::bf16::Isa;
 use crate::float::Float;
 use crate::kernels::activation::Activation;
@@ -292,6 +294,24 @@ impl<E: Float> Layer<E> {
             &mut y,
         );
         y
+    }
+
+    /// `act(op(x))` on a batch tensor as a dfdx op, the output shaped `out_shape`: when `x`
+    /// carries a tape, the backward pass accumulates the parameter gradients and `x`'s gradient.
+    pub(crate) fn forward_tensor<S: Shape, O: Shape, T: Tape<E, Cpu>>(
+        &self,
+        x: Tensor<S, E, Cpu, T>,
+        out_shape: O,
+    ) -> Tensor<O, E, Cpu, T> {
+        autograd::apply(x, out_shape, |xs, taped| {
+            let y = self.forward_buf(&xs);
+            let backward = taped.then(|| {
+                let handle = self.backward_handle();
+                let y = y.clone();
+                move |dy| handle.backward(&xs, &y, dy, true)
+            });
+            (y, backward)
+        })
     }
 
     /// A handle for a backward pass: shares the weight and the gradient buffers.

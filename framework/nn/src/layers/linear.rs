@@ -3,7 +3,6 @@
 use dfdx::prelude::*;
 use rand::Rng;
 
-use super::autograd;
 use super::layer::{Layer, Operation};
 use crate::float::Float;
 use crate::kernels::activation::Activation;
@@ -60,15 +59,7 @@ impl<E: Float> Linear<E> {
             op.in_len(),
             "Linear: input features do not match the layer"
         );
-        autograd::apply(x, (n, op.out_len()), |xs, taped| {
-            let y = self.layer.forward_buf(&xs);
-            let backward = taped.then(|| {
-                let handle = self.layer.backward_handle();
-                let y = y.clone();
-                move |dy| handle.backward(&xs, &y, dy, true)
-            });
-            (y, backward)
-        })
+        self.layer.forward_tensor(x, (n, op.out_len()))
     }
 }
 
