@@ -8,7 +8,7 @@
 //! step) are kept. Against Box2D this reproduces straight gas/brake runs to 1e-4 m/s (see the
 //! crate's tests and the book page).
 
-use crate::track::Vec2;
+use crate::track::{sign, Vec2};
 
 /// Drawing units to metres.
 pub const SIZE: f64 = 0.02;
@@ -147,16 +147,6 @@ fn mass() -> Mass {
         total,
         com,
         inertia,
-    }
-}
-
-fn sign(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 

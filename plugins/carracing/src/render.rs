@@ -6,7 +6,7 @@ use crate::car::{
 };
 use crate::font::text_rects;
 use crate::raster::{FillRule, Raster, Rgb, WINDOW_H, WINDOW_W};
-use crate::track::{Vec2, GRASS_DIM, PLAYFIELD};
+use crate::track::{sign, Vec2, GRASS_DIM, PLAYFIELD};
 
 /// Camera zoom at full zoom, window pixels per metre (`ZOOM · SCALE`).
 pub const FULL_ZOOM: f64 = 2.7 * 6.0;
@@ -126,16 +126,6 @@ pub fn car_polygons(car: &Car, out: &mut Vec<WorldPoly>) {
         pts: HULL_POLY4.iter().map(tr).collect(),
         colour: HULL_COLOUR,
     });
-}
-
-fn sign(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
 }
 
 /// The camera: world point → pre-flip window coordinates, as Gymnasium computes them.

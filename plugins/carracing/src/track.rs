@@ -338,8 +338,8 @@ pub struct DrawPoly {
     pub kind: PolyKind,
 }
 
-/// numpy's `sign` (0 for 0).
-fn sign(v: f64) -> f64 {
+/// numpy's `sign` (0 for 0; NaN gives 0 where numpy gives NaN).
+pub(crate) fn sign(v: f64) -> f64 {
     if v > 0.0 {
         1.0
     } else if v < 0.0 {
