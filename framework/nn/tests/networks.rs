@@ -203,7 +203,7 @@ fn vae_names_round_trip_and_training() {
     let mut vae = Vae::new(latent, 21).unwrap();
     let path = temp_path("vae");
     vae.save_safetensors(&path).unwrap();
-    let saved = rlrt_nn::Tensors::load(&path).unwrap();
+    let saved = rlrt_nn::Tensors::<f32>::load(&path).unwrap();
     let names: Vec<&str> = saved.names().collect();
     for n in [
         "encoder.conv1.weight",

@@ -15,7 +15,6 @@
 //! training; that state is reset by `begin_episode` only, since the runner's greedy evaluation
 //! does not announce its episodes.
 
-use crate::arrays::Arrays;
 use crate::cmaes::CmaEs;
 use crate::controller::{Controller, Output};
 use crate::lstm::LstmState;
@@ -24,6 +23,7 @@ use crate::WorldModelsConfig;
 use anyhow::{ensure, Context};
 use rlrt_core::metrics::MetricsTable;
 use rlrt_core::{ActMode, Action, Agent, Metrics, Obs, Space, Transition};
+use rlrt_nn::Tensors;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -324,7 +324,7 @@ impl Agent for WorldModelsAgent {
         p.greedy_h = self.greedy_state.h.clone();
         p.greedy_c = self.greedy_state.c.clone();
         std::fs::write(dir.join("progress.json"), serde_json::to_vec_pretty(&p)?)?;
-        let mut arrays = Arrays::new();
+        let mut arrays = Tensors::<f64>::new();
         let n = self.best_params.len();
         arrays.insert(
             "population",
@@ -332,7 +332,7 @@ impl Agent for WorldModelsAgent {
             self.population.concat(),
         );
         arrays.insert("best", &[n], self.best_params.clone());
-        arrays.save(&dir.join("controller.safetensors"))?;
+        arrays.save(dir.join("controller.safetensors"))?;
         Ok(())
     }
 
@@ -351,7 +351,7 @@ impl Agent for WorldModelsAgent {
         let p: Progress = serde_json::from_slice(&std::fs::read(&path)?)
             .with_context(|| format!("{} is damaged", path.display()))?;
         let path = dir.join("controller.safetensors");
-        let mut arrays = Arrays::load(&path)?;
+        let mut arrays = Tensors::<f64>::load(&path)?;
         let n = es.dim();
         let rows = match arrays.shape("population") {
             Some(&[rows, _]) => rows,

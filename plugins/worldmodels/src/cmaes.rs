@@ -16,12 +16,12 @@
 //! written with [`CmaEs::save`] and restored with [`CmaEs::load`], after which the run continues
 //! bit-identically.
 
-use crate::arrays::Arrays;
 use crate::eigen::symmetric_eigen;
 use anyhow::{ensure, Context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use rlrt_nn::Tensors;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -417,7 +417,7 @@ impl CmaEs {
             asked: self.asked.len(),
         };
         std::fs::write(dir.join("cmaes.json"), serde_json::to_vec_pretty(&scalars)?)?;
-        let mut arrays = Arrays::new();
+        let mut arrays = Tensors::<f64>::new();
         for (name, v) in [
             ("mean", &self.mean),
             ("c", &self.c),
@@ -429,7 +429,7 @@ impl CmaEs {
             arrays.insert(name, &[v.len()], v.clone());
         }
         arrays.insert("asked", &[self.asked.len(), self.p.n], self.asked.concat());
-        arrays.save(&dir.join("cmaes.safetensors"))
+        arrays.save(dir.join("cmaes.safetensors"))
     }
 
     /// Restores what [`CmaEs::save`] wrote.
@@ -441,7 +441,7 @@ impl CmaEs {
         .with_context(|| format!("{} is damaged", path.display()))?;
         let n = s.params.n;
         let path = dir.join("cmaes.safetensors");
-        let mut arrays = Arrays::load(&path)?;
+        let mut arrays = Tensors::<f64>::load(&path)?;
         let (c_len, b_len) = if s.params.separable {
             (n, 0)
         } else {

@@ -10,10 +10,10 @@
 //!
 //! The pieces, one concept per module: [`cmaes`] (ask/tell CMA-ES, with [`eigen`]),
 //! [`lstm`] and [`mdn`] (layers with hand-written backward passes), [`rnn`] (the MDN-RNN),
-//! [`train`] (Adam, clipping), [`controller`], [`arrays`] (checkpoint arrays).
+//! [`train`] (Adam, clipping), [`controller`]; checkpoint arrays are
+//! [`rlrt_nn::Tensors`] of `f64`.
 
 pub mod agent;
-pub mod arrays;
 pub mod cmaes;
 pub mod controller;
 pub mod eigen;
