@@ -4,12 +4,14 @@
 //! A network saved alone has exactly the names of its PyTorch counterpart's `state_dict()`, so
 //! `model.load_state_dict(safetensors.torch.load_file(path))` loads it.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fmt::Debug;
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use anyhow::Context;
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::tensor::{Dtype, SafeTensors, TensorInfo};
 
 use crate::float::Float;
 use crate::param::Param;
@@ -120,37 +122,57 @@ impl<E: Element> Tensors<E> {
         self.metadata.get(key).map(String::as_str)
     }
 
-    /// Writes a `.safetensors` file of little-endian [`Element::DTYPE`] tensors (with a
-    /// metadata section only when there is metadata).
+    /// Writes a `.safetensors` file of little-endian [`Element::DTYPE`] tensors. The header is
+    /// the one `safetensors::serialize` writes (metadata first, then the tensors in name order),
+    /// except that the metadata keys are in sorted order, so the same checkpoint always gives
+    /// the same bytes.
     pub fn save(&self, path: impl AsRef<Path>) -> anyhow::Result<()> {
         let path = path.as_ref();
-        let bytes: Vec<(&String, Vec<usize>, Vec<u8>)> = self
-            .tensors
-            .iter()
-            .map(|(name, (shape, data))| {
-                let mut raw = Vec::with_capacity(std::mem::size_of_val(data.as_slice()));
+        let write = || -> anyhow::Result<()> {
+            let header = self.header()?;
+            let mut w = BufWriter::new(File::create(path)?);
+            w.write_all(&(header.len() as u64).to_le_bytes())?;
+            w.write_all(&header)?;
+            let mut raw = Vec::new();
+            for (_, data) in self.tensors.values() {
+                raw.clear();
                 data.iter().for_each(|v| v.put_le(&mut raw));
-                (name, shape.clone(), raw)
-            })
-            .collect();
-        let views = bytes
-            .iter()
-            .map(|(name, shape, data)| {
-                Ok((
-                    name.as_str(),
-                    TensorView::new(E::DTYPE, shape.clone(), data)?,
-                ))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        let metadata: Option<HashMap<String, String>> = (!self.metadata.is_empty()).then(|| {
-            self.metadata
-                .iter()
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect()
-        });
-        safetensors::serialize_to_file(views, &metadata, path)
-            .with_context(|| format!("writing {}", path.display()))?;
-        Ok(())
+                w.write_all(&raw)?;
+            }
+            w.into_inner().map_err(|e| e.into_error())?;
+            Ok(())
+        };
+        write().with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// The JSON header: `__metadata__` (when there is metadata) and each tensor's dtype, shape
+    /// and byte range, padded with spaces to a multiple of 8 bytes.
+    fn header(&self) -> anyhow::Result<Vec<u8>> {
+        let mut entries = Vec::with_capacity(self.tensors.len() + 1);
+        if !self.metadata.is_empty() {
+            entries.push(format!(
+                "\"__metadata__\":{}",
+                serde_json::to_string(&self.metadata)?
+            ));
+        }
+        let mut offset = 0;
+        for (name, (shape, data)) in &self.tensors {
+            let len = std::mem::size_of_val(data.as_slice());
+            let info = TensorInfo {
+                dtype: E::DTYPE,
+                shape: shape.clone(),
+                data_offsets: (offset, offset + len),
+            };
+            offset += len;
+            entries.push(format!(
+                "{}:{}",
+                serde_json::to_string(name)?,
+                serde_json::to_string(&info)?
+            ));
+        }
+        let mut header = format!("{{{}}}", entries.join(",")).into_bytes();
+        header.resize(header.len().next_multiple_of(8), b' ');
+        Ok(header)
     }
 
     /// Reads a `.safetensors` file whose tensors are all [`Element::DTYPE`].
@@ -220,6 +242,8 @@ fn check_shape(name: &str, actual: &[usize], expected: &[usize]) -> anyhow::Resu
 #[cfg(test)]
 mod tests {
     use super::*;
+    use safetensors::tensor::TensorView;
+    use std::collections::HashMap;
     use std::path::PathBuf;
 
     fn temp(name: &str) -> PathBuf {
@@ -227,6 +251,43 @@ mod tests {
             "rlrt-nn-checkpoint-{}-{name}.safetensors",
             std::process::id()
         ))
+    }
+
+    /// What `safetensors::serialize` writes for `t` (the library's own writer).
+    fn library_bytes<E: Element>(t: &Tensors<E>) -> Vec<u8> {
+        let raw: Vec<(&str, &[usize], Vec<u8>)> = t
+            .tensors
+            .iter()
+            .map(|(name, (shape, data))| {
+                let mut raw = Vec::new();
+                data.iter().for_each(|v| v.put_le(&mut raw));
+                (name.as_str(), shape.as_slice(), raw)
+            })
+            .collect();
+        let views: Vec<(&str, TensorView<'_>)> = raw
+            .iter()
+            .map(|(name, shape, raw)| {
+                (
+                    *name,
+                    TensorView::new(E::DTYPE, shape.to_vec(), raw).unwrap(),
+                )
+            })
+            .collect();
+        let metadata: Option<HashMap<String, String>> = (!t.metadata.is_empty()).then(|| {
+            t.metadata
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect()
+        });
+        safetensors::serialize(views, &metadata).unwrap()
+    }
+
+    fn saved_bytes<E: Element>(t: &Tensors<E>, name: &str) -> Vec<u8> {
+        let path = temp(name);
+        t.save(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        bytes
     }
 
     #[test]
@@ -276,5 +337,51 @@ mod tests {
         std::fs::remove_file(&path).unwrap();
         let msg = format!("{err:#}");
         assert!(msg.contains("is F64, expected F32"), "{msg}");
+    }
+
+    #[test]
+    fn the_file_is_what_the_safetensors_library_writes() {
+        // With at most one metadata key the library's header is fully determined: ours must be
+        // the same bytes.
+        let mut t = Tensors::<f32>::new();
+        t.insert("b", &[2], vec![1.0, -2.0]);
+        t.insert("a.weight", &[2, 2], vec![0.5, 0.25, -0.0, 3.0]);
+        t.insert("Z", &[0], Vec::new());
+        assert_eq!(saved_bytes(&t, "lib0"), library_bytes(&t));
+        t.set_metadata("adam.step", "12");
+        assert_eq!(saved_bytes(&t, "lib1"), library_bytes(&t));
+        let mut t = Tensors::<f64>::new();
+        t.insert("mean", &[3], vec![1.0, 2.0, 3.0]);
+        assert_eq!(saved_bytes(&t, "lib2"), library_bytes(&t));
+        assert_eq!(
+            saved_bytes(&Tensors::<f32>::new(), "lib3"),
+            library_bytes(&Tensors::<f32>::new())
+        );
+    }
+
+    #[test]
+    fn metadata_is_written_in_key_order() {
+        let mut a = Tensors::<f32>::new();
+        a.insert("w", &[1], vec![1.0]);
+        let mut b = a.clone();
+        for (k, v) in [("z_dim", "32"), ("action_dim", "3"), ("gaussians", "5")] {
+            a.set_metadata(k, v);
+        }
+        for (k, v) in [("gaussians", "5"), ("z_dim", "32"), ("action_dim", "3")] {
+            b.set_metadata(k, v);
+        }
+        let bytes = saved_bytes(&a, "meta-a");
+        assert_eq!(bytes, saved_bytes(&b, "meta-b"));
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(
+            text.contains(
+                r#"{"__metadata__":{"action_dim":"3","gaussians":"5","z_dim":"32"},"w":"#
+            ),
+            "{text}"
+        );
+        // The library reads it back.
+        let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
+        assert_eq!(header.metadata().as_ref().unwrap().len(), 3);
+        SafeTensors::deserialize(&bytes).unwrap();
     }
 }
