@@ -1,5 +1,7 @@
 //! `rlrt bench`: runs the benchmarks plugins register, and `nn` (the `rlrt-nn` layers against
-//! PyTorch), which is built in; prints one JSON line per result.
+//! PyTorch, [`nn`]), which is built in; prints one JSON line per result.
+
+mod nn;
 
 use anyhow::{bail, Result};
 use clap::Args;
@@ -64,7 +66,7 @@ pub fn bench(args: BenchArgs) -> Result<ExitCode> {
 /// The `nn` benchmark of `rlrt-nn` (thread count from `RLRT_THREADS`, default: every core).
 fn nn_benchmark() -> BenchEntry {
     BenchEntry {
-        name: rlrt_nn::bench::GROUP,
+        name: nn::GROUP,
         about: "DQN and VAE train steps and batch-1 forward of rlrt-nn vs PyTorch",
         plugin: "rlrt".into(),
         run: Box::new(run_nn),
@@ -73,10 +75,10 @@ fn nn_benchmark() -> BenchEntry {
 
 /// Runs the `nn` benchmark and returns its measurements as records.
 fn run_nn() -> Result<Vec<BenchRecord>> {
-    Ok(rlrt_nn::bench::run()?
+    Ok(nn::run()?
         .into_iter()
         .map(|m| {
-            BenchRecord::new(rlrt_nn::bench::GROUP, &m.metric, m.value, m.unit)
+            BenchRecord::new(nn::GROUP, &m.metric, m.value, m.unit)
                 .with_reference(m.reference)
                 .with_note(m.note)
         })

@@ -8,13 +8,11 @@
 //! - [`nets`]: [`QNetwork`] (Nature CNN or MLP) and [`Vae`] (World Models).
 //! - [`optim`]: [`Adam`], gradient-norm clipping; [`dqn`]: the DQN update
 //!   ([`DqnLearner::update`]); [`checkpoint`].
-//! - [`bench`]: the `nn` benchmark (Rust and, when available, PyTorch).
 //!
 //! Parameters ([`Param`]) are plain buffers outside dfdx; a taped forward records a backward op
 //! that adds into their gradients, so a loss built from dfdx ops on the network output trains them.
 //! Everything is deterministic for a given thread count ([`threads`]).
 
-pub mod bench;
 pub mod bf16;
 pub mod checkpoint;
 pub mod dqn;

@@ -1,4 +1,4 @@
-"""PyTorch reference for `rlrt_nn::bench`: the same workloads, CPU, a given number of threads.
+"""PyTorch reference for `rlrt bench nn`: the same workloads, CPU, a given number of threads.
 
 Usage: python3 torch_bench.py WORKLOAD THREADS ITERS [CONFIG]
 WORKLOAD is dqn_train_step_b128, dqn_forward_b1 or vae_train_step_b128. CONFIG is how PyTorch

@@ -1,7 +1,7 @@
 //! The `nn` benchmark: DQN train step (B = 128), DQN batch-1 forward, VAE train step (B = 128),
 //! and peak memory, each followed by the same workload in PyTorch when `python3` (or the
 //! interpreter `RLRT_BENCH_PYTHON` names) has `torch` (the script is
-//! `framework/nn/bench/torch_bench.py`, embedded here). `rlrt bench nn` runs it and prints each
+//! `framework/cli/bench/torch_bench.py`, embedded here). `rlrt bench nn` runs it and prints each
 //! [`Measurement`] as a JSON line.
 //!
 //! PyTorch runs each workload in its default f32 layout and with `channels_last` (and, on a CPU
@@ -16,7 +16,7 @@
 //! ([`QNetwork::q_values`] and [`argmax`]); the World Models VAE with latent 128 on
 //! `3 × 64 × 64` (loss Σ(x̂ − x)² + KL, Adam).
 //!
-//! Where the products of [`Precision::Bf16`] run on AVX512-BF16 ([`crate::bf16::isa_for`]), the
+//! Where the products of [`Precision::Bf16`] run on AVX512-BF16 ([`isa_for`]), the
 //! two train steps are also measured with `precision: Bf16` in the same rounds, as
 //! `<workload>_bf16_ms` records whose reference is PyTorch's bf16 autocast + `channels_last`.
 //! Elsewhere one line on stderr says why those records are missing (an emulated bf16 step
@@ -28,16 +28,16 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::bf16::{isa_for, Isa, Precision};
-use crate::dqn::{DqnBatch, DqnLearner, UpdateConfig};
-use crate::nets::{argmax, standard_normal, QNetSpec, QNetwork, Vae};
-use crate::optim::{Adam, AdamConfig};
-use crate::threads;
+use rlrt_nn::bf16::{isa_for, Isa, Precision};
+use rlrt_nn::dqn::{DqnBatch, DqnLearner, UpdateConfig};
+use rlrt_nn::nets::{argmax, standard_normal, QNetSpec, QNetwork, Vae};
+use rlrt_nn::optim::{Adam, AdamConfig};
+use rlrt_nn::threads;
 
 /// The benchmark group name.
 pub const GROUP: &str = "nn";
 
-const TORCH_SCRIPT: &str = include_str!("../bench/torch_bench.py");
+const TORCH_SCRIPT: &str = include_str!("../../bench/torch_bench.py");
 
 /// One measured quantity (`rlrt bench` prints it as `{"bench": "nn", "metric", "value", "unit",
 /// "reference", "ratio", "note"}`).
@@ -483,4 +483,48 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
         }
     }
     Ok(records)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_short_round_without_pytorch_gives_every_headline_record() {
+        let opts = BenchOptions {
+            threads: 1,
+            iters: 1,
+            torch: false,
+            rounds: 1,
+        };
+        let records = run_with(&opts).unwrap();
+        let f32_ms: Vec<&str> = records
+            .iter()
+            .filter(|m| m.unit == "ms" && !m.metric.ends_with("_bf16_ms"))
+            .map(|m| m.metric.as_str())
+            .collect();
+        assert_eq!(
+            f32_ms,
+            [
+                "dqn_train_step_b128_ms",
+                "dqn_forward_b1_ms",
+                "vae_train_step_b128_ms"
+            ]
+        );
+        for m in &records {
+            assert!(m.value > 0.0, "{m:?}");
+            assert_eq!(m.reference, None, "{m:?}");
+            assert!(
+                m.note.contains("no reference: PyTorch reference disabled"),
+                "{m:?}"
+            );
+            if m.unit == "MB" {
+                assert!(
+                    m.metric == "dqn_train_step_b128_peak_rss_mb"
+                        || m.metric == "vae_train_step_b128_peak_rss_mb",
+                    "{m:?}"
+                );
+            }
+        }
+    }
 }
