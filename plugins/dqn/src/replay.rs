@@ -30,6 +30,9 @@
 //! the file's size is the one its header describes, and every index a sample could follow
 //! (frames of live transitions still in the ring, actions below the agent's action count) before
 //! the buffer is used, and names the file in every error.
+//! It is not a safetensors file: `SafeTensors::deserialize` parses one slice holding the whole
+//! file, so a load would hold the file and the ring at once (about 1 GB each for 96×96 byte frames
+//! at the default capacity), where [`ReplayBuffer::load`] reads byte frames straight into the ring.
 
 use rand::Rng;
 use rlrt_core::anyhow::{self, Context};
