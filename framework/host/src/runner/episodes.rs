@@ -134,18 +134,23 @@ impl RecentReturns {
     /// How many episodes the running mean covers.
     pub const WINDOW: usize = 20;
 
-    /// Takes in episode `ep` and returns the progress text after it.
-    pub fn after(&mut self, ep: &EpisodeRecord) -> String {
+    /// Takes in episode `ep` and returns the progress text after it, ending with the agent's
+    /// own `note` when it has one.
+    pub fn after(&mut self, ep: &EpisodeRecord, note: Option<String>) -> String {
         self.recent.push_back(ep.ret);
         if self.recent.len() > Self::WINDOW {
             self.recent.pop_front();
         }
         let n = self.recent.len();
         let mean = self.recent.iter().sum::<f64>() / n as f64;
-        format!(
+        let text = format!(
             "return {:.1} (mean of last {n} {mean:.1}), {:.0} steps/s",
             ep.ret,
             ep.length as f64 / ep.wall_time_s.max(1e-9)
-        )
+        );
+        match note {
+            Some(note) => format!("{text}, {note}"),
+            None => text,
+        }
     }
 }

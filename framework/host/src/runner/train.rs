@@ -51,23 +51,12 @@ pub(super) fn train(
         let seed = seed::episode_seed(ctx.seed, at.episodes);
         let steps_left = limit.steps_left(at.env_steps);
         let ep = run_episode(&mut pipeline, agent.as_mut(), shaper.as_deref_mut(), seed, steps_left)
-            .with_context(|| {
-                format!(
-                    "stage `{}`, episode {} (env step {}); the rows of the episodes before it are in {}",
-                    t.name,
-                    at.episodes,
-                    at.env_steps,
-                    episodes.path().display()
-                )
-            })?;
+            .with_context(|| episode_failed(&t.name, &at, episodes.path()))?;
         at.episodes += 1;
         at.env_steps += ep.length;
         episodes.append(&at, elapsed(), &ep, &agent.state_metrics())?;
         let position = limit.position(at.episodes, at.env_steps, elapsed());
-        let text = match agent.progress_note() {
-            Some(note) => format!("{}, {note}", recent.after(&ep)),
-            None => recent.after(&ep),
-        };
+        let text = recent.after(&ep, agent.progress_note());
         opts.events.progress(&t.name, position, &text);
         if let Some(e) = evaluation.as_mut() {
             e.after_episode(agent.as_mut(), &at, elapsed())?;
@@ -90,6 +79,17 @@ pub(super) fn train(
         env_steps: at.env_steps,
         wall_time_s: at.wall_time_s,
     })
+}
+
+/// The context of an error in episode `at.episodes` of stage `stage`: where it happened, and
+/// that the episodes before it are kept in `table`.
+fn episode_failed(stage: &str, at: &Progressed, table: &Path) -> String {
+    format!(
+        "stage `{stage}`, episode {} (env step {}); the rows of the episodes before it are in {}",
+        at.episodes,
+        at.env_steps,
+        table.display()
+    )
 }
 
 /// Loads the agent of stage `stage` from the checkpoint in `dir` that `restore` found at `at`.
