@@ -42,6 +42,13 @@ fn dqn_killed_and_resumed_matches_an_uninterrupted_run() {
             "{table} differs after resume"
         );
     }
+    // The TensorBoard events start anew from the cut tables: one file, the resumed one.
+    let events: Vec<String> = std::fs::read_dir(part.join("train"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("tfevents"))
+        .collect();
+    assert_eq!(events, ["events.out.tfevents.000001.rlrt"]);
     let rows = csv_without_time(&csv);
     assert_eq!(rows.len(), 40);
     assert!(

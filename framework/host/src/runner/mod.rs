@@ -17,6 +17,7 @@ pub mod episodes;
 mod evaluate;
 mod fit;
 mod pipeline;
+pub mod tensorboard;
 mod train;
 
 pub use artifacts::RunArtifacts;

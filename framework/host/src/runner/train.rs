@@ -5,6 +5,7 @@ use super::checkpoint::{self, Progressed};
 use super::episodes::{EpisodeRecord, EpisodeTable, RecentReturns};
 use super::evaluate::Evaluation;
 use super::pipeline::{build_agent, build_shaper, Pipeline};
+use super::tensorboard::Board;
 use super::{RunOptions, StageStatus};
 use crate::scenario::{Scenario, TrainStage};
 use crate::seed;
@@ -33,6 +34,7 @@ pub(super) fn train(
         Some(at) => resume(agent.as_mut(), dir, &t.name, at)?,
         None => Progressed::default(),
     };
+    let mut board = Board::open(dir, &at)?;
     let limit = Limit::resolve(&t.budget, ctx)?;
     let (total, unit) = limit.total();
     opts.events
@@ -50,8 +52,14 @@ pub(super) fn train(
         }
         let seed = seed::episode_seed(ctx.seed, at.episodes);
         let steps_left = limit.steps_left(at.env_steps);
-        let ep = run_episode(&mut pipeline, agent.as_mut(), shaper.as_deref_mut(), seed, steps_left)
-            .with_context(|| episode_failed(&t.name, &at, episodes.path()))?;
+        let ep = run_episode(
+            &mut pipeline,
+            agent.as_mut(),
+            shaper.as_deref_mut(),
+            seed,
+            steps_left,
+        )
+        .with_context(|| episode_failed(&t.name, &at, episodes.path()))?;
         at.episodes += 1;
         at.env_steps += ep.length;
         episodes.append(&at, elapsed(), &ep, &agent.state_metrics())?;
@@ -61,6 +69,7 @@ pub(super) fn train(
         if let Some(e) = evaluation.as_mut() {
             e.after_episode(agent.as_mut(), &at, elapsed())?;
         }
+        board.sync()?;
         at.wall_time_s = elapsed();
         if t.checkpoint_every > 0 && at.episodes.is_multiple_of(t.checkpoint_every) {
             checkpoint::save(dir, agent.as_ref(), &at)?;
@@ -68,6 +77,7 @@ pub(super) fn train(
     };
     if let (Some(e), Stop::Budget(_)) = (evaluation.as_mut(), &stopped) {
         e.after_budget(agent.as_mut(), &mut at, elapsed())?;
+        board.sync()?;
     }
     at.wall_time_s = elapsed();
     checkpoint::save(dir, agent.as_ref(), &at)?;
