@@ -65,29 +65,24 @@ impl Holder {
 /// truncating on open, and only a regular file with no other hard link (the lock's holder
 /// rewrites it, which must never reach another file).
 fn open(path: &Path) -> Result<File> {
-    use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+    use std::os::unix::fs::MetadataExt;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    refuse_link(path)?;
-    let file = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
-        .open(path);
-    let file = match file {
-        Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
-            return refuse_link(path).and(Err(e).with_context(|| {
-                format!(
-                    "opening the lock file {} (a symbolic link?)",
-                    path.display()
-                )
-            }))
-        }
-        other => other.with_context(|| format!("opening the lock file {}", path.display()))?,
-    };
+    let file = open_no_follow(
+        path,
+        OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false),
+    )?
+    .with_context(|| {
+        format!(
+            "opening the lock file {}: its folder vanished",
+            path.display()
+        )
+    })?;
     let meta = file
         .metadata()
         .with_context(|| format!("inspecting the lock file {}", path.display()))?;
@@ -105,6 +100,30 @@ fn open(path: &Path) -> Result<File> {
         path.display()
     );
     Ok(file)
+}
+
+/// Opens the lock file at `path` with `options`, never through a symbolic link: one already
+/// there is refused by name, and one that appears before the open fails it with `ELOOP`
+/// (`O_NOFOLLOW`, and `O_NONBLOCK | O_CLOEXEC`). `None`: there is no such file.
+fn open_no_follow(path: &Path, options: &mut OpenOptions) -> Result<Option<File>> {
+    use std::os::unix::fs::OpenOptionsExt;
+    refuse_link(path)?;
+    let file = options
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
+        .open(path);
+    match file {
+        Ok(file) => Ok(Some(file)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
+            refuse_link(path).and(Err(e).with_context(|| {
+                format!(
+                    "opening the lock file {} (a symbolic link?)",
+                    path.display()
+                )
+            }))
+        }
+        Err(e) => Err(e).with_context(|| format!("opening the lock file {}", path.display())),
+    }
 }
 
 /// Refuses a symbolic link at `path` (dangling or not), naming its target.
@@ -185,23 +204,8 @@ impl Lock {
     /// for it ([`Lock::try_acquire_within`]). A symbolic link at `path` is an error (its target
     /// is never opened).
     pub fn holder(path: &Path) -> Result<Option<Holder>> {
-        use std::os::unix::fs::OpenOptionsExt;
-        refuse_link(path)?;
-        let file = OpenOptions::new()
-            .read(true)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
-            .open(path);
-        let mut file = match file {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
-                return refuse_link(path).and(Err(e).with_context(|| {
-                    format!(
-                        "opening the lock file {} (a symbolic link?)",
-                        path.display()
-                    )
-                }))
-            }
-            other => other.with_context(|| format!("opening the lock file {}", path.display()))?,
+        let Some(mut file) = open_no_follow(path, OpenOptions::new().read(true))? else {
+            return Ok(None);
         };
         match file.try_lock_shared() {
             Ok(()) => Ok(None),

@@ -59,14 +59,7 @@ impl<'t> Evaluation<'t> {
         wall: f64,
     ) -> Result<()> {
         if self.periodic_at(at) {
-            evaluate(
-                self.eval,
-                &mut self.pipeline,
-                agent,
-                at,
-                wall,
-                &mut self.table,
-            )?;
+            self.run(agent, at, wall)?;
         }
         Ok(())
     }
@@ -80,17 +73,22 @@ impl<'t> Evaluation<'t> {
         wall: f64,
     ) -> Result<()> {
         if !self.periodic_at(at) && !at.final_eval_done {
-            evaluate(
-                self.eval,
-                &mut self.pipeline,
-                agent,
-                at,
-                wall,
-                &mut self.table,
-            )?;
+            self.run(agent, at, wall)?;
         }
         at.final_eval_done = true;
         Ok(())
+    }
+
+    /// Evaluates `agent` at `at` into `eval.csv`.
+    fn run(&mut self, agent: &mut dyn Agent, at: &Progressed, wall: f64) -> Result<()> {
+        evaluate(
+            self.eval,
+            &mut self.pipeline,
+            agent,
+            at,
+            wall,
+            &mut self.table,
+        )
     }
 }
 
