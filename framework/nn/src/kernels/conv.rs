@@ -278,64 +278,18 @@ pub(super) fn backward_rows<E: Float>(
                 }
                 if let Some(cutter) = cutter.as_mut() {
                     cutter.cut(i0 * pos..i0 * pos + m, p);
-                    if transposed {
-                        // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
-                        matmul_on(
-                            isa,
-                            (kp, o, m),
-                            &mut pdw,
-                            Layout::row_major(o),
-                            true,
-                            p,
-                            Layout::col_major(kp),
-                            dyc,
-                            Layout::row_major(o),
-                        );
-                    } else {
-                        // dW' (o × kp) += dYᵀ (o × m) · patches (m × kp)
-                        matmul_on(
-                            isa,
-                            (o, kp, m),
-                            &mut pdw,
-                            Layout::row_major(kp),
-                            true,
-                            dyc,
-                            Layout::col_major(o),
-                            p,
-                            Layout::row_major(kp),
-                        );
-                    }
+                    add_weight_gradient(isa, transposed, (m, o, kp), &mut pdw, p, dyc);
                 }
                 if let (Some(dx), Some(wp)) = (dx.as_deref_mut(), wp.as_deref()) {
-                    // dP (m × kp) = dY (m × o) · W' (o × kp), reusing the patch buffer
-                    matmul_on(
-                        isa,
-                        (m, kp, o),
-                        p,
-                        Layout::row_major(kp),
-                        false,
-                        dyc,
-                        Layout::row_major(o),
-                        wp,
-                        Layout::row_major(kp),
-                    );
-                    for j in 0..count {
-                        let k0 = (i0 - first + j) * g.input_len();
-                        let rows = &p[j * pos * kp..(j + 1) * pos * kp];
-                        row2im(g, dx_layout, rows, &mut dx[k0..k0 + g.input_len()]);
-                    }
+                    let dx = &mut dx[(i0 - first) * g.input_len()..];
+                    write_input_gradient(isa, g, dx_layout, (count, o), p, dyc, wp, dx);
                 }
             }
             (pdw, pdb)
         },
     );
     // Thread partials summed in thread order, then rearranged once.
-    let mut partials = partials.into_iter();
-    let (mut sum_w, mut sum_b) = partials.next().unwrap_or_default();
-    for (pdw, pdb) in partials {
-        add_into(&mut sum_w, &pdw);
-        add_into(&mut sum_b, &pdb);
-    }
+    let (sum_w, sum_b) = sum_in_order(partials);
     if let (Some((_, source)), Some(dw)) = (images, dw) {
         let order = source.order;
         if transposed {
@@ -347,6 +301,95 @@ pub(super) fn backward_rows<E: Float>(
         }
     }
     sum_b
+}
+
+/// Adds the weight gradient of one chunk of `m` patch rows `p` (`m × kp`), whose output
+/// gradient is `dy` (`m × o`), into the thread's `dw`: `dW'ᵀ` (`kp × o`) when `transposed`,
+/// else `dW'` (`o × kp`).
+#[inline(always)]
+fn add_weight_gradient<E: Float>(
+    isa: Isa,
+    transposed: bool,
+    (m, o, kp): (usize, usize, usize),
+    dw: &mut [E],
+    p: &[E],
+    dy: &[E],
+) {
+    if transposed {
+        // dW'ᵀ (kp × o) += patchesᵀ (kp × m) · dY (m × o)
+        matmul_on(
+            isa,
+            (kp, o, m),
+            dw,
+            Layout::row_major(o),
+            true,
+            p,
+            Layout::col_major(kp),
+            dy,
+            Layout::row_major(o),
+        );
+    } else {
+        // dW' (o × kp) += dYᵀ (o × m) · patches (m × kp)
+        matmul_on(
+            isa,
+            (o, kp, m),
+            dw,
+            Layout::row_major(kp),
+            true,
+            dy,
+            Layout::col_major(o),
+            p,
+            Layout::row_major(kp),
+        );
+    }
+}
+
+/// Writes the input gradient of one chunk of `count` images, whose output gradient is `dy`
+/// (`count·positions × o`, `o` output channels), into `dx` (from the chunk's first image on, in `dx_layout`), with
+/// the weight `wp` in patch order (`o × kp`); `p` is the chunk's patch buffer, overwritten.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn write_input_gradient<E: Float>(
+    isa: Isa,
+    g: &ConvGeometry,
+    dx_layout: ImageLayout,
+    (count, o): (usize, usize),
+    p: &mut [E],
+    dy: &[E],
+    wp: &[E],
+    dx: &mut [E],
+) {
+    let (kp, pos) = (g.patch_len(), g.positions());
+    let m = count * pos;
+    // dP (m × kp) = dY (m × o) · W' (o × kp), reusing the patch buffer
+    matmul_on(
+        isa,
+        (m, kp, o),
+        p,
+        Layout::row_major(kp),
+        false,
+        dy,
+        Layout::row_major(o),
+        wp,
+        Layout::row_major(kp),
+    );
+    for j in 0..count {
+        let k0 = j * g.input_len();
+        let rows = &p[j * pos * kp..(j + 1) * pos * kp];
+        row2im(g, dx_layout, rows, &mut dx[k0..k0 + g.input_len()]);
+    }
+}
+
+/// The threads' (weight, bias) gradient partials summed in thread order, so that the result
+/// depends on the thread count only.
+fn sum_in_order<E: Float>(partials: Vec<(Vec<E>, Vec<E>)>) -> (Vec<E>, Vec<E>) {
+    let mut partials = partials.into_iter();
+    let (mut sum_w, mut sum_b) = partials.next().unwrap_or_default();
+    for (pdw, pdb) in partials {
+        add_into(&mut sum_w, &pdw);
+        add_into(&mut sum_b, &pdb);
+    }
+    (sum_w, sum_b)
 }
 
 /// `dx` split into one part per range of images (`unit` elements each), or no parts at all.
