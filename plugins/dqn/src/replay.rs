@@ -547,104 +547,49 @@ impl ReplayBuffer {
     /// (before any storage is allocated).
     fn read_checked(r: &mut impl Read, len: Option<u64>) -> Result<ReplayBuffer> {
         let mut r = Checksummed::new(r);
-        let mut magic = [0u8; 8];
-        r.read_exact(&mut magic)
-            .context("the file is shorter than its header")?;
-        // Version 1 is version 2 without the checksum.
-        let checksummed = match &magic {
-            m if m == MAGIC => true,
-            m if m == MAGIC_V1 => false,
-            _ => anyhow::bail!(
-                "not an rlrt replay buffer (or a different version): it does not start with {:?}",
-                std::str::from_utf8(MAGIC).unwrap_or_default()
-            ),
-        };
-        let mut h = [0u64; HEADER_FIELDS];
-        for v in h.iter_mut() {
-            *v = read_u64(&mut r).context("the file is shorter than its header")?;
-        }
-        let [capacity, stack, rank, bytes, frames_written, first, end, open, current_frame, current_position, n_frames, n_slots] =
-            h;
-        anyhow::ensure!(
-            (1..=MAX_RANK).contains(&rank) && bytes <= 1 && open <= 1,
-            "the header is invalid (frame rank {rank}, byte flag {bytes}, open flag {open})"
-        );
-        let frame_shape: Vec<usize> = (0..rank)
-            .map(|_| read_u64(&mut r).map(|d| d as usize))
-            .collect::<Result<_>>()
-            .context("the file is shorter than its header")?;
-        let element_bytes: u128 = if bytes == 1 { 1 } else { 4 };
-        let header_bytes = (MAGIC.len() + 8 * (HEADER_FIELDS + rank as usize)) as u128;
-        let expected = header_bytes
-            + n_frames as u128 * element_bytes
-            + n_slots as u128 * TRANSITION_BYTES as u128
-            + if checksummed { CHECKSUM_BYTES } else { 0 };
+        let checksummed = read_magic(&mut r)?;
+        let header = SavedHeader::read(&mut r)?;
         if let Some(len) = len {
+            let expected = header.file_len(checksummed);
             anyhow::ensure!(
                 expected == len as u128,
                 "the file has {len} bytes but its header describes {expected} (truncated or overwritten?)"
             );
         }
-        anyhow::ensure!(
-            capacity >= 1
-                && stack >= 1
-                && capacity <= usize::MAX as u64
-                && stack <= usize::MAX as u64,
-            "the header is invalid (capacity {capacity}, stack {stack})"
-        );
-        let mut buf =
-            ReplayBuffer::new(capacity as usize, stack as usize, &frame_shape, bytes == 1)?;
-        let frames_stored = frames_written.min(buf.frame_capacity as u64);
-        anyhow::ensure!(
-            n_frames == frames_stored.saturating_mul(buf.frame_len as u64)
-                && n_slots == end.min(capacity)
-                && first <= end
-                && end - first <= capacity
-                && current_position <= u32::MAX as u64,
-            "the header is inconsistent ({n_frames} frame elements for {frames_written} frames, \
-             {n_slots} slots, transitions {first}..{end}, capacity {capacity})"
-        );
-        match &mut buf.frames {
+        let mut buf = header.empty_buffer()?;
+        buf.read_storage(&mut r, header.n_frames, header.n_slots)?;
+        if checksummed {
+            r.check_trailer()?;
+        }
+        header.restore_cursors(&mut buf);
+        buf.check_indices()?;
+        Ok(buf)
+    }
+
+    /// Reads the stored transitions after the header: `n_frames` frame elements, then each of
+    /// the `n_slots` slots' fields, array by array.
+    fn read_storage(&mut self, r: &mut impl Read, n_frames: u64, n_slots: u64) -> Result<()> {
+        match &mut self.frames {
             Frames::U8(v) => {
                 v.resize(n_frames as usize, 0);
                 r.read_exact(v)?;
             }
-            Frames::F32(v) => {
-                v.extend(read_le::<4>(&mut r, n_frames as usize)?.map(f32::from_le_bytes))
-            }
+            Frames::F32(v) => v.extend(read_le::<4>(r, n_frames as usize)?.map(f32::from_le_bytes)),
         }
         let n = n_slots as usize;
-        buf.frame_of
-            .extend(read_le::<8>(&mut r, n)?.map(u64::from_le_bytes));
-        buf.position
-            .extend(read_le::<4>(&mut r, n)?.map(u32::from_le_bytes));
-        buf.actions
-            .extend(read_le::<4>(&mut r, n)?.map(u32::from_le_bytes));
-        buf.rewards
-            .extend(read_le::<4>(&mut r, n)?.map(f32::from_le_bytes));
-        buf.shaped
-            .extend(read_le::<4>(&mut r, n)?.map(f32::from_le_bytes));
-        buf.flags.resize(n, 0);
-        r.read_exact(&mut buf.flags)?;
-        if checksummed {
-            let computed = r.hasher.clone().finalize();
-            let mut stored = [0u8; 4];
-            r.inner
-                .read_exact(&mut stored)
-                .context("the file ends before its checksum")?;
-            anyhow::ensure!(
-                u32::from_le_bytes(stored) == computed,
-                "its checksum does not match its contents (the file was changed or damaged)"
-            );
-        }
-        buf.frames_written = frames_written;
-        buf.first = first;
-        buf.end = end;
-        buf.open = open == 1;
-        buf.current_frame = current_frame;
-        buf.current_position = current_position as u32;
-        buf.check_indices()?;
-        Ok(buf)
+        self.frame_of
+            .extend(read_le::<8>(r, n)?.map(u64::from_le_bytes));
+        self.position
+            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+        self.actions
+            .extend(read_le::<4>(r, n)?.map(u32::from_le_bytes));
+        self.rewards
+            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+        self.shaped
+            .extend(read_le::<4>(r, n)?.map(f32::from_le_bytes));
+        self.flags.resize(n, 0);
+        r.read_exact(&mut self.flags)?;
+        Ok(())
     }
 
     /// Checks that every frame a live transition or the open episode refers to is in the ring,
@@ -742,6 +687,155 @@ impl<R: Read> Read for Checksummed<R> {
         let n = self.inner.read(buf)?;
         self.hasher.update(&buf[..n]);
         Ok(n)
+    }
+}
+
+impl<R: Read> Checksummed<R> {
+    /// Reads the stored CRC-32 that follows the bytes read so far and checks it against them.
+    fn check_trailer(&mut self) -> Result<()> {
+        let computed = self.hasher.clone().finalize();
+        let mut stored = [0u8; 4];
+        self.inner
+            .read_exact(&mut stored)
+            .context("the file ends before its checksum")?;
+        anyhow::ensure!(
+            u32::from_le_bytes(stored) == computed,
+            "its checksum does not match its contents (the file was changed or damaged)"
+        );
+        Ok(())
+    }
+}
+
+/// Reads a saved buffer's first bytes: whether it ends with a checksum (version 2) or not
+/// (version 1, otherwise the same).
+fn read_magic(r: &mut impl Read) -> Result<bool> {
+    let mut magic = [0u8; 8];
+    r.read_exact(&mut magic)
+        .context("the file is shorter than its header")?;
+    Ok(match &magic {
+        m if m == MAGIC => true,
+        m if m == MAGIC_V1 => false,
+        _ => anyhow::bail!(
+            "not an rlrt replay buffer (or a different version): it does not start with {:?}",
+            std::str::from_utf8(MAGIC).unwrap_or_default()
+        ),
+    })
+}
+
+/// The header of a saved buffer, as read: [`ReplayBuffer::header`]'s fields and the frame
+/// shape.
+struct SavedHeader {
+    capacity: u64,
+    stack: u64,
+    /// 1 for `u8` frames, 0 for `f32`.
+    bytes: u64,
+    frames_written: u64,
+    first: u64,
+    end: u64,
+    /// 1 while an episode is open.
+    open: u64,
+    current_frame: u64,
+    current_position: u64,
+    /// Frame elements stored.
+    n_frames: u64,
+    /// Transition slots stored.
+    n_slots: u64,
+    frame_shape: Vec<usize>,
+}
+
+impl SavedHeader {
+    /// Reads the header fields and the frame shape that follows them, checking the frame
+    /// rank and the two flags.
+    fn read(r: &mut impl Read) -> Result<SavedHeader> {
+        let mut h = [0u64; HEADER_FIELDS];
+        for v in h.iter_mut() {
+            *v = read_u64(r).context("the file is shorter than its header")?;
+        }
+        let [capacity, stack, rank, bytes, frames_written, first, end, open, current_frame, current_position, n_frames, n_slots] =
+            h;
+        anyhow::ensure!(
+            (1..=MAX_RANK).contains(&rank) && bytes <= 1 && open <= 1,
+            "the header is invalid (frame rank {rank}, byte flag {bytes}, open flag {open})"
+        );
+        let frame_shape: Vec<usize> = (0..rank)
+            .map(|_| read_u64(r).map(|d| d as usize))
+            .collect::<Result<_>>()
+            .context("the file is shorter than its header")?;
+        Ok(SavedHeader {
+            capacity,
+            stack,
+            bytes,
+            frames_written,
+            first,
+            end,
+            open,
+            current_frame,
+            current_position,
+            n_frames,
+            n_slots,
+            frame_shape,
+        })
+    }
+
+    /// The length in bytes of the file this header describes (`checksummed`: with the
+    /// trailing CRC-32).
+    fn file_len(&self, checksummed: bool) -> u128 {
+        let element_bytes: u128 = if self.bytes == 1 { 1 } else { 4 };
+        let header_bytes = (MAGIC.len() + 8 * (HEADER_FIELDS + self.frame_shape.len())) as u128;
+        header_bytes
+            + self.n_frames as u128 * element_bytes
+            + self.n_slots as u128 * TRANSITION_BYTES as u128
+            + if checksummed { CHECKSUM_BYTES } else { 0 }
+    }
+
+    /// An empty buffer of the header's capacity, stack and frame shape, once the header's
+    /// counts are checked against each other.
+    fn empty_buffer(&self) -> Result<ReplayBuffer> {
+        let &SavedHeader {
+            capacity,
+            stack,
+            frames_written,
+            first,
+            end,
+            current_position,
+            n_frames,
+            n_slots,
+            ..
+        } = self;
+        anyhow::ensure!(
+            capacity >= 1
+                && stack >= 1
+                && capacity <= usize::MAX as u64
+                && stack <= usize::MAX as u64,
+            "the header is invalid (capacity {capacity}, stack {stack})"
+        );
+        let buf = ReplayBuffer::new(
+            capacity as usize,
+            stack as usize,
+            &self.frame_shape,
+            self.bytes == 1,
+        )?;
+        let frames_stored = frames_written.min(buf.frame_capacity as u64);
+        anyhow::ensure!(
+            n_frames == frames_stored.saturating_mul(buf.frame_len as u64)
+                && n_slots == end.min(capacity)
+                && first <= end
+                && end - first <= capacity
+                && current_position <= u32::MAX as u64,
+            "the header is inconsistent ({n_frames} frame elements for {frames_written} frames, \
+             {n_slots} slots, transitions {first}..{end}, capacity {capacity})"
+        );
+        Ok(buf)
+    }
+
+    /// Sets `buf`'s counters and open episode to the header's.
+    fn restore_cursors(&self, buf: &mut ReplayBuffer) {
+        buf.frames_written = self.frames_written;
+        buf.first = self.first;
+        buf.end = self.end;
+        buf.open = self.open == 1;
+        buf.current_frame = self.current_frame;
+        buf.current_position = self.current_position as u32;
     }
 }
 
