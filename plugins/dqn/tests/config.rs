@@ -28,121 +28,32 @@ fn defaults_are_table_1_of_the_paper() {
     assert_eq!(parse("Dqn()").unwrap(), c);
 }
 
+/// The default configuration with `change` made to it.
+fn with(change: impl FnOnce(&mut DqnConfig)) -> DqnConfig {
+    let mut c = DqnConfig::default();
+    change(&mut c);
+    c
+}
+
 #[test]
 fn out_of_range_values_are_errors_that_name_the_field() {
     let cases: Vec<(&str, DqnConfig)> = vec![
-        (
-            "gamma",
-            DqnConfig {
-                gamma: 1.5,
-                ..Default::default()
-            },
-        ),
-        (
-            "gamma",
-            DqnConfig {
-                gamma: -0.1,
-                ..Default::default()
-            },
-        ),
-        (
-            "learning_rate",
-            DqnConfig {
-                learning_rate: -1e-3,
-                ..Default::default()
-            },
-        ),
-        (
-            "learning_rate",
-            DqnConfig {
-                learning_rate: f64::NAN,
-                ..Default::default()
-            },
-        ),
-        (
-            "tau",
-            DqnConfig {
-                tau: 0.0,
-                ..Default::default()
-            },
-        ),
-        (
-            "tau",
-            DqnConfig {
-                tau: 1.5,
-                ..Default::default()
-            },
-        ),
-        (
-            "epsilon_start",
-            DqnConfig {
-                epsilon_start: 2.0,
-                ..Default::default()
-            },
-        ),
-        (
-            "epsilon_end",
-            DqnConfig {
-                epsilon_end: -0.5,
-                ..Default::default()
-            },
-        ),
-        (
-            "batch_size",
-            DqnConfig {
-                batch_size: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "replay_capacity",
-            DqnConfig {
-                replay_capacity: 100,
-                ..Default::default()
-            },
-        ),
-        (
-            "train_freq",
-            DqnConfig {
-                train_freq: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "target_update_every",
-            DqnConfig {
-                target_update_every: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "max_grad_norm",
-            DqnConfig {
-                max_grad_norm: Some(0.0),
-                ..Default::default()
-            },
-        ),
-        (
-            "huber_delta",
-            DqnConfig {
-                huber_delta: 0.0,
-                ..Default::default()
-            },
-        ),
-        (
-            "hidden",
-            DqnConfig {
-                hidden: vec![64, 0],
-                ..Default::default()
-            },
-        ),
-        (
-            "log_every",
-            DqnConfig {
-                log_every: 0,
-                ..Default::default()
-            },
-        ),
+        ("gamma", with(|c| c.gamma = 1.5)),
+        ("gamma", with(|c| c.gamma = -0.1)),
+        ("learning_rate", with(|c| c.learning_rate = -1e-3)),
+        ("learning_rate", with(|c| c.learning_rate = f64::NAN)),
+        ("tau", with(|c| c.tau = 0.0)),
+        ("tau", with(|c| c.tau = 1.5)),
+        ("epsilon_start", with(|c| c.epsilon_start = 2.0)),
+        ("epsilon_end", with(|c| c.epsilon_end = -0.5)),
+        ("batch_size", with(|c| c.batch_size = 0)),
+        ("replay_capacity", with(|c| c.replay_capacity = 100)),
+        ("train_freq", with(|c| c.train_freq = 0)),
+        ("target_update_every", with(|c| c.target_update_every = 0)),
+        ("max_grad_norm", with(|c| c.max_grad_norm = Some(0.0))),
+        ("huber_delta", with(|c| c.huber_delta = 0.0)),
+        ("hidden", with(|c| c.hidden = vec![64, 0])),
+        ("log_every", with(|c| c.log_every = 0)),
     ];
     for (field, cfg) in cases {
         let err = cfg.validate().expect_err(field);
@@ -151,6 +62,10 @@ fn out_of_range_values_are_errors_that_name_the_field() {
             "message for {field} does not name it: {err}"
         );
     }
+}
+
+#[test]
+fn gamma_and_tau_of_one_without_clipping_with_double_dqn_are_valid() {
     assert!(DqnConfig {
         max_grad_norm: None,
         double_dqn: true,
