@@ -304,41 +304,121 @@ fn bench_vae_train_in(iters: usize, precision: Precision) -> anyhow::Result<Meas
     })
 }
 
-/// Runs every workload in Rust, each followed by PyTorch when available.
-pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
-    threads::set_num_threads(opts.threads)?;
-    let torch = if opts.torch {
-        torch_version()
-    } else {
-        Err("PyTorch reference disabled".into())
-    };
-    let mut records = Vec::new();
-    type Workload = fn(usize) -> anyhow::Result<Measured>;
-    let workloads: [(&str, Workload, Option<Workload>, usize, &str); 3] = [
-        (
-            "dqn_train_step_b128",
-            bench_dqn_train,
-            Some(bench_dqn_train_bf16),
-            opts.iters,
-            "DqnLearner::update, the Dqn agent's own learning step, default hyper-parameters; ",
-        ),
-        (
-            "dqn_forward_b1",
-            bench_dqn_forward,
-            None,
-            opts.iters * 20,
-            "the Dqn agent's greedy action (QNetwork::q_values, argmax); ",
-        ),
-        (
-            "vae_train_step_b128",
-            bench_vae_train,
-            Some(bench_vae_train_bf16),
-            opts.iters,
-            "",
-        ),
-    ];
-    let (configs, bf16_note) = torch_configs();
-    let bf16_isa = match isa_for(Precision::Bf16) {
+/// A workload's timing function: one measurement of `iters` timed iterations.
+type WorkloadFn = fn(usize) -> anyhow::Result<Measured>;
+
+/// One workload of the benchmark.
+struct Workload {
+    /// The records' metric prefix, also `torch_bench.py`'s workload name.
+    name: &'static str,
+    /// Measures it in f32.
+    run: WorkloadFn,
+    /// Measures it with `precision: Bf16`, for the workloads that have that setting.
+    bf16: Option<WorkloadFn>,
+    /// Timed iterations per round.
+    iters: usize,
+    /// What is measured, the opening of every note (empty or ending in `"; "`).
+    what: &'static str,
+}
+
+/// The three workloads, `iters` timed iterations for each train step.
+fn workloads(iters: usize) -> [Workload; 3] {
+    [
+        Workload {
+            name: "dqn_train_step_b128",
+            run: bench_dqn_train,
+            bf16: Some(bench_dqn_train_bf16),
+            iters,
+            what:
+                "DqnLearner::update, the Dqn agent's own learning step, default hyper-parameters; ",
+        },
+        Workload {
+            name: "dqn_forward_b1",
+            run: bench_dqn_forward,
+            bf16: None,
+            iters: iters * 20,
+            what: "the Dqn agent's greedy action (QNetwork::q_values, argmax); ",
+        },
+        Workload {
+            name: "vae_train_step_b128",
+            run: bench_vae_train,
+            bf16: Some(bench_vae_train_bf16),
+            iters,
+            what: "",
+        },
+    ]
+}
+
+/// The PyTorch side of the benchmark.
+struct Torch {
+    /// PyTorch's version, or why there is no reference.
+    version: Result<String, String>,
+    /// The configurations measured on this CPU.
+    configs: Vec<TorchConfig>,
+    /// Why bf16 autocast is not among them, where it is not.
+    bf16_note: Option<&'static str>,
+}
+
+/// A PyTorch configuration's best round: (median ms, peak RSS MB), or why there is none.
+type TorchBest = Result<(f64, f64), String>;
+
+impl Torch {
+    /// The reference `opts` ask for, on this CPU.
+    fn detect(opts: &BenchOptions) -> Torch {
+        let version = if opts.torch {
+            torch_version()
+        } else {
+            Err("PyTorch reference disabled".into())
+        };
+        let (configs, bf16_note) = torch_configs();
+        Torch {
+            version,
+            configs,
+            bf16_note,
+        }
+    }
+
+    /// Runs one round of workload `name` in every configuration, keeping in `best` (one entry
+    /// per configuration) the faster time and the larger peak memory.
+    fn run_round(&self, name: &str, threads: usize, iters: usize, best: &mut [TorchBest]) {
+        for (best, &config) in best.iter_mut().zip(&self.configs) {
+            if let Err(why) = &self.version {
+                *best = Err(why.clone());
+                continue;
+            }
+            *best = match (torch_run(name, threads, iters, config), &*best) {
+                (Ok((ms, mb)), Ok((best_ms, best_mb))) => Ok((ms.min(*best_ms), mb.max(*best_mb))),
+                (Ok(r), Err(_)) => Ok(r),
+                (Err(e), _) => Err(format!("PyTorch run failed: {e}")),
+            };
+        }
+    }
+
+    /// The reference of the f32 records: PyTorch's fastest f32 configuration and its best
+    /// round.
+    fn fastest_f32(&self, best: &[TorchBest]) -> Option<(TorchConfig, (f64, f64))> {
+        self.configs
+            .iter()
+            .zip(best)
+            .filter(|(c, _)| matches!(c, TorchConfig::F32 | TorchConfig::F32ChannelsLast))
+            .filter_map(|(c, r)| r.as_ref().ok().map(|r| (*c, *r)))
+            .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+    }
+
+    /// The best round of bf16 autocast + channels_last, if it was measured.
+    fn bf16_autocast(&self, best: &[TorchBest]) -> Option<TorchBest> {
+        self.configs
+            .iter()
+            .zip(best)
+            .find(|(c, _)| **c == TorchConfig::Bf16AutocastChannelsLast)
+            .map(|(_, r)| r.clone())
+    }
+}
+
+/// Whether the bf16 train steps are measured: only where `Precision::Bf16` runs on
+/// AVX512-BF16. Elsewhere one line on stderr says why not.
+fn bf16_measured() -> bool {
+    match isa_for(Precision::Bf16) {
         Ok(Isa::Avx512Bf16) => true,
         Ok(isa) => {
             eprintln!(
@@ -351,138 +431,206 @@ pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
             eprintln!("nn: bf16 records not measured: {e}");
             false
         }
-    };
-    for (name, workload, bf16_workload, iters, what) in workloads {
-        let bf16_workload = bf16_workload.filter(|_| bf16_isa);
-        let mut rust_bf16: Option<f64> = None;
-        let mut rust: Option<Measured> = None;
-        // Per PyTorch configuration: the best round's (ms, peak MB), or why there is none.
-        let mut torch_best: Vec<Result<(f64, f64), String>> =
-            vec![Err(String::new()); configs.len()];
-        for _ in 0..opts.rounds.max(1) {
-            let m = workload(iters)?;
-            rust = Some(match rust {
-                Some(best) => Measured {
-                    ms: best.ms.min(m.ms),
-                    peak_mb: match (best.peak_mb, m.peak_mb) {
-                        (Some(a), Some(b)) => Some(a.max(b)),
-                        (a, b) => a.or(b),
-                    },
-                },
-                None => m,
-            });
-            if let Some(bf16_workload) = bf16_workload {
-                let ms = bf16_workload(iters)?.ms;
-                rust_bf16 = Some(rust_bf16.map_or(ms, |best| best.min(ms)));
-            }
-            for (best, &config) in torch_best.iter_mut().zip(&configs) {
-                if let Err(why) = &torch {
-                    *best = Err(why.clone());
-                    continue;
-                }
-                *best = match (torch_run(name, opts.threads, iters, config), &*best) {
-                    (Ok((ms, mb)), Ok((best_ms, best_mb))) => {
-                        Ok((ms.min(*best_ms), mb.max(*best_mb)))
-                    }
-                    (Ok(r), Err(_)) => Ok(r),
-                    (Err(e), _) => Err(format!("PyTorch run failed: {e}")),
-                };
-            }
-        }
-        let rust = rust.expect("at least one round");
-        let rounds = format!(
-            "{} threads, best of {} round medians of {iters}",
-            opts.threads, opts.rounds
-        );
-        // The reference is PyTorch's fastest f32 configuration.
-        let fastest = configs
-            .iter()
-            .zip(&torch_best)
-            .filter(|(c, _)| matches!(c, TorchConfig::F32 | TorchConfig::F32ChannelsLast))
-            .filter_map(|(c, r)| r.as_ref().ok().map(|r| (*c, *r)))
-            .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
-        let note = match (&torch, fastest) {
-            (Ok(v), Some((config, _))) => format!(
-                "{what}{rounds}; reference: PyTorch {v} CPU in its fastest f32 configuration here ({}), same workload, run right after each round{}",
-                config.name(),
-                bf16_note.map(|n| format!("; {n}")).unwrap_or_default()
-            ),
-            (Ok(_), None) => format!(
-                "{what}{rounds}; no reference: {}",
-                torch_best
-                    .iter()
-                    .find_map(|r| r.as_ref().err().cloned())
-                    .unwrap_or_default()
-            ),
-            (Err(why), _) => format!("{what}{rounds}; no reference: {why}"),
-        };
-        records.push(Measurement {
-            metric: format!("{name}_ms"),
-            value: rust.ms,
-            unit: "ms",
-            reference: fastest.map(|(_, (ms, _))| ms),
-            note: note.clone(),
-        });
-        if let Some(peak) = rust.peak_mb {
-            records.push(Measurement {
-                metric: format!("{name}_peak_rss_mb"),
-                value: peak,
-                unit: "MB",
-                reference: fastest.map(|(_, (_, mb))| mb),
-                note: format!("peak resident memory of the process during the workload; {note}"),
-            });
-        }
-        // The bf16 train step against PyTorch's bf16 autocast + channels_last.
-        if let Some(ms) = rust_bf16 {
-            let torch_bf16 = configs
-                .iter()
-                .zip(&torch_best)
-                .find(|(c, _)| **c == TorchConfig::Bf16AutocastChannelsLast)
-                .map(|(_, r)| r.clone());
-            let (reference, why) = match (&torch, torch_bf16) {
-                (Ok(v), Some(Ok((t, _)))) => (
-                    Some(t),
-                    format!(
-                        "reference: PyTorch {v} CPU, bf16 autocast + channels_last, same                          workload, run right after each round"
-                    ),
-                ),
-                (Ok(_), Some(Err(e))) => (None, format!("no reference: {e}")),
-                (Ok(_), None) => (
-                    None,
-                    "no reference: PyTorch bf16 autocast not measured on this CPU".to_string(),
-                ),
-                (Err(e), _) => (None, format!("no reference: {e}")),
-            };
-            records.push(Measurement {
-                metric: format!("{name}_bf16_ms"),
-                value: ms,
-                unit: "ms",
-                reference,
-                note: format!(
-                    "{what}precision Bf16 on the {} path; {rounds}; {why}",
-                    Isa::Avx512Bf16.name()
-                ),
-            });
-        }
-        // Every PyTorch configuration's own figure, the slower ones included, against rlrt's.
-        if let Ok(v) = &torch {
-            for (config, best) in configs.iter().zip(&torch_best) {
-                if let Ok((ms, _)) = best {
-                    records.push(Measurement {
-                        metric: format!("{name}_ms_vs_torch_{}", config.name()),
-                        value: rust.ms,
-                        unit: "ms",
-                        reference: Some(*ms),
-                        note: format!(
-                            "{what}{rounds}; reference: PyTorch {v} CPU, configuration {}",
-                            config.name()
-                        ),
-                    });
-                }
-            }
+    }
+}
+
+impl Measured {
+    /// The best of two rounds: the faster time, the larger peak memory.
+    fn best_of(self, other: Measured) -> Measured {
+        Measured {
+            ms: self.ms.min(other.ms),
+            peak_mb: match (self.peak_mb, other.peak_mb) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            },
         }
     }
+}
+
+/// The best rounds of one workload on each side.
+struct BestRounds {
+    /// Rust in f32.
+    rust: Measured,
+    /// Rust with `precision: Bf16` (ms), where measured.
+    rust_bf16: Option<f64>,
+    /// PyTorch, one entry per [`Torch::configs`].
+    torch: Vec<TorchBest>,
+}
+
+/// Runs `opts.rounds` rounds of workload `w`: Rust (f32, then bf16 when `bf16`), then every
+/// PyTorch configuration.
+fn run_rounds(
+    w: &Workload,
+    bf16: bool,
+    opts: &BenchOptions,
+    torch: &Torch,
+) -> anyhow::Result<BestRounds> {
+    let bf16_workload = w.bf16.filter(|_| bf16);
+    let mut rust_bf16: Option<f64> = None;
+    let mut rust: Option<Measured> = None;
+    let mut torch_best: Vec<TorchBest> = vec![Err(String::new()); torch.configs.len()];
+    for _ in 0..opts.rounds.max(1) {
+        let m = (w.run)(w.iters)?;
+        rust = Some(match rust {
+            Some(best) => best.best_of(m),
+            None => m,
+        });
+        if let Some(bf16_workload) = bf16_workload {
+            let ms = bf16_workload(w.iters)?.ms;
+            rust_bf16 = Some(rust_bf16.map_or(ms, |best| best.min(ms)));
+        }
+        torch.run_round(w.name, opts.threads, w.iters, &mut torch_best);
+    }
+    Ok(BestRounds {
+        rust: rust.expect("at least one round"),
+        rust_bf16,
+        torch: torch_best,
+    })
+}
+
+/// Runs every workload in Rust, each followed by PyTorch when available.
+pub fn run_with(opts: &BenchOptions) -> anyhow::Result<Vec<Measurement>> {
+    threads::set_num_threads(opts.threads)?;
+    let torch = Torch::detect(opts);
+    let bf16 = bf16_measured();
+    let mut records = Vec::new();
+    for w in workloads(opts.iters) {
+        let best = run_rounds(&w, bf16, opts, &torch)?;
+        records.extend(records_of(&w, &best, opts, &torch));
+    }
     Ok(records)
+}
+
+/// The records of workload `w`: its time and peak memory against PyTorch's fastest f32
+/// configuration, its bf16 time, and its time against every PyTorch configuration.
+fn records_of(
+    w: &Workload,
+    best: &BestRounds,
+    opts: &BenchOptions,
+    torch: &Torch,
+) -> Vec<Measurement> {
+    let (name, what) = (w.name, w.what);
+    let iters = w.iters;
+    let rounds = format!(
+        "{} threads, best of {} round medians of {iters}",
+        opts.threads, opts.rounds
+    );
+    let fastest = torch.fastest_f32(&best.torch);
+    let note = headline_note(what, &rounds, torch, fastest, &best.torch);
+    let mut records = vec![Measurement {
+        metric: format!("{name}_ms"),
+        value: best.rust.ms,
+        unit: "ms",
+        reference: fastest.map(|(_, (ms, _))| ms),
+        note: note.clone(),
+    }];
+    if let Some(peak) = best.rust.peak_mb {
+        records.push(Measurement {
+            metric: format!("{name}_peak_rss_mb"),
+            value: peak,
+            unit: "MB",
+            reference: fastest.map(|(_, (_, mb))| mb),
+            note: format!("peak resident memory of the process during the workload; {note}"),
+        });
+    }
+    if let Some(ms) = best.rust_bf16 {
+        records.push(bf16_record(w, &rounds, ms, torch, &best.torch));
+    }
+    records.extend(per_config_records(w, &rounds, best, torch));
+    records
+}
+
+/// The note of a workload's f32 records: what was measured, the rounds, and the reference
+/// (PyTorch's fastest f32 configuration) or why there is none.
+fn headline_note(
+    what: &str,
+    rounds: &str,
+    torch: &Torch,
+    fastest: Option<(TorchConfig, (f64, f64))>,
+    torch_best: &[TorchBest],
+) -> String {
+    match (&torch.version, fastest) {
+        (Ok(v), Some((config, _))) => format!(
+            "{what}{rounds}; reference: PyTorch {v} CPU in its fastest f32 configuration here ({}), same workload, run right after each round{}",
+            config.name(),
+            torch.bf16_note.map(|n| format!("; {n}")).unwrap_or_default()
+        ),
+        (Ok(_), None) => format!(
+            "{what}{rounds}; no reference: {}",
+            torch_best
+                .iter()
+                .find_map(|r| r.as_ref().err().cloned())
+                .unwrap_or_default()
+        ),
+        (Err(why), _) => format!("{what}{rounds}; no reference: {why}"),
+    }
+}
+
+/// The bf16 train step (`ms`) against PyTorch's bf16 autocast + channels_last.
+fn bf16_record(
+    w: &Workload,
+    rounds: &str,
+    ms: f64,
+    torch: &Torch,
+    torch_best: &[TorchBest],
+) -> Measurement {
+    let (reference, why) = match (&torch.version, torch.bf16_autocast(torch_best)) {
+        (Ok(v), Some(Ok((t, _)))) => (
+            Some(t),
+            format!(
+                "reference: PyTorch {v} CPU, bf16 autocast + channels_last, same                          workload, run right after each round"
+            ),
+        ),
+        (Ok(_), Some(Err(e))) => (None, format!("no reference: {e}")),
+        (Ok(_), None) => (
+            None,
+            "no reference: PyTorch bf16 autocast not measured on this CPU".to_string(),
+        ),
+        (Err(e), _) => (None, format!("no reference: {e}")),
+    };
+    let (name, what) = (w.name, w.what);
+    Measurement {
+        metric: format!("{name}_bf16_ms"),
+        value: ms,
+        unit: "ms",
+        reference,
+        note: format!(
+            "{what}precision Bf16 on the {} path; {rounds}; {why}",
+            Isa::Avx512Bf16.name()
+        ),
+    }
+}
+
+/// Every measured PyTorch configuration's own figure, the slower ones included, against
+/// rlrt's f32 time (none without PyTorch).
+fn per_config_records(
+    w: &Workload,
+    rounds: &str,
+    best: &BestRounds,
+    torch: &Torch,
+) -> Vec<Measurement> {
+    let Ok(v) = &torch.version else {
+        return Vec::new();
+    };
+    let (name, what) = (w.name, w.what);
+    torch
+        .configs
+        .iter()
+        .zip(&best.torch)
+        .filter_map(|(config, best_torch)| {
+            let (ms, _) = best_torch.as_ref().ok()?;
+            Some(Measurement {
+                metric: format!("{name}_ms_vs_torch_{}", config.name()),
+                value: best.rust.ms,
+                unit: "ms",
+                reference: Some(*ms),
+                note: format!(
+                    "{what}{rounds}; reference: PyTorch {v} CPU, configuration {}",
+                    config.name()
+                ),
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
