@@ -405,42 +405,10 @@ fn run_here(
     stop: &'static AtomicBool,
 ) -> Result<ExitCode> {
     let dir = &run.plan.dir;
-    let _run_lock = match Lock::try_acquire_within(&dir.join(RUN_LOCK), crate::task::PATIENCE)? {
-        Ok(lock) => lock,
-        Err(holder) => anyhow::bail!(
-            "{} is being run by {}: a second `rlrt run --resume` of a live run is refused. Wait for it to finish, or stop it (Ctrl-C, or kill that pid) and resume then",
-            dir.display(),
-            holder.map_or("another process".into(), |h| h.to_string())
-        ),
-    };
+    let _run_lock = lock_run(dir)?;
     let mut tasks = run.plan.tasks();
-    if !slurm::submissions(dir)?.is_empty() {
-        if let Ok(queue) = slurm::queue() {
-            let views = crate::status::views(run, Some(&queue))?;
-            let live: Vec<usize> = views
-                .iter()
-                .filter(|v| matches!(v.state, crate::status::State::Queued))
-                .map(|v| v.task.id)
-                .collect();
-            if !live.is_empty() {
-                eprintln!(
-                    "warning: task(s) {} wait in Slurm's queue; they are left to Slurm",
-                    slurm::array_spec(&live)
-                );
-                tasks.retain(|t| !live.contains(&t.id));
-            }
-        }
-    }
-    for t in &tasks {
-        if let Some(holder) = Lock::holder(&t.dir.join(crate::task::WRITER_LOCK))? {
-            anyhow::bail!(
-                "{} ({}) is being written by {holder}: a second writer is refused. Wait for it (`rlrt status {}`), or stop that process first",
-                t.dir.display(),
-                t.label,
-                dir.display()
-            );
-        }
-    }
+    leave_queued_to_slurm(run, &mut tasks)?;
+    refuse_second_writers(dir, &tasks)?;
     let jobs = jobs.unwrap_or(cores()).clamp(1, tasks.len().max(1));
     tracing::info!("run directory: {}", dir.display());
     eprint!(
@@ -457,8 +425,77 @@ fn run_here(
         tracing::info!("{} tasks, {jobs} at a time", tasks.len());
     }
     let cache = open_cache(run, fresh)?;
+    let results = run_tasks(run, &tasks, jobs, &cache, accept_unverified, stop);
+    report_results(run, tasks.len(), results, stop)
+}
+
+/// Takes the run's lock, or says who holds it: one `rlrt run` of a run directory at a time.
+fn lock_run(dir: &Path) -> Result<Lock> {
+    match Lock::try_acquire_within(&dir.join(RUN_LOCK), crate::task::PATIENCE)? {
+        Ok(lock) => Ok(lock),
+        Err(holder) => anyhow::bail!(
+            "{} is being run by {}: a second `rlrt run --resume` of a live run is refused. Wait for it to finish, or stop it (Ctrl-C, or kill that pid) and resume then",
+            dir.display(),
+            holder.map_or("another process".into(), |h| h.to_string())
+        ),
+    }
+}
+
+/// Drops from `tasks` those that wait in Slurm's queue (with a warning), where the run was
+/// submitted to Slurm and the queue can be read.
+fn leave_queued_to_slurm(run: &OpenRun, tasks: &mut Vec<Task>) -> Result<()> {
+    if slurm::submissions(&run.plan.dir)?.is_empty() {
+        return Ok(());
+    }
+    let Ok(queue) = slurm::queue() else {
+        return Ok(());
+    };
+    let views = crate::status::views(run, Some(&queue))?;
+    let live: Vec<usize> = views
+        .iter()
+        .filter(|v| matches!(v.state, crate::status::State::Queued))
+        .map(|v| v.task.id)
+        .collect();
+    if !live.is_empty() {
+        eprintln!(
+            "warning: task(s) {} wait in Slurm's queue; they are left to Slurm",
+            slurm::array_spec(&live)
+        );
+        tasks.retain(|t| !live.contains(&t.id));
+    }
+    Ok(())
+}
+
+/// Refuses to run when another process writes one of `tasks` (of run directory `dir`).
+fn refuse_second_writers(dir: &Path, tasks: &[Task]) -> Result<()> {
+    for t in tasks {
+        if let Some(holder) = Lock::holder(&t.dir.join(crate::task::WRITER_LOCK))? {
+            anyhow::bail!(
+                "{} ({}) is being written by {holder}: a second writer is refused. Wait for it (`rlrt status {}`), or stop that process first",
+                t.dir.display(),
+                t.label,
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The outcome of each task that was run, in the order they finished.
+type TaskResults = Vec<(Task, Result<Vec<StageStatus>>)>;
+
+/// Runs `tasks` on `jobs` threads, each taking the next task until none is left or `stop`
+/// is set.
+fn run_tasks(
+    run: &OpenRun,
+    tasks: &[Task],
+    jobs: usize,
+    cache: &cache::Cache,
+    accept_unverified: bool,
+    stop: &AtomicBool,
+) -> TaskResults {
     let next = AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<(Task, Result<Vec<StageStatus>>)>> = Default::default();
+    let results: std::sync::Mutex<TaskResults> = Default::default();
     let alone = tasks.len() == 1;
     std::thread::scope(|scope| {
         for _ in 0..jobs {
@@ -472,7 +509,7 @@ fn run_here(
                 let opts = RunOptions {
                     stop,
                     events: &bars,
-                    cache: Some(&cache),
+                    cache: Some(cache),
                     accept_unverified,
                 };
                 let r = crate::task::run(
@@ -486,11 +523,22 @@ fn run_here(
             });
         }
     });
+    results.into_inner().unwrap()
+}
 
-    let mut results = results.into_inner().unwrap();
+/// Prints the outcome of each of the `planned` tasks that ran and where the run directory is;
+/// exit code 3 when some stage is unfinished, the error of the last task that failed if any
+/// failed.
+fn report_results(
+    run: &OpenRun,
+    planned: usize,
+    mut results: TaskResults,
+    stop: &AtomicBool,
+) -> Result<ExitCode> {
+    let dir = &run.plan.dir;
     results.sort_by_key(|(t, _)| t.id);
     let mut failed = None;
-    let mut unfinished = results.len() < tasks.len();
+    let mut unfinished = results.len() < planned;
     for (task, r) in results {
         match r {
             Ok(statuses) => {
@@ -498,7 +546,7 @@ fn run_here(
                 print_statuses(run, &task, &statuses);
             }
             Err(e) => {
-                if tasks.len() > 1 {
+                if planned > 1 {
                     eprintln!("error: {} failed: {e:#}", task.label);
                 }
                 failed = Some(e);
@@ -608,24 +656,8 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<
     let dir = &run.plan.dir;
     let mut tasks = run.plan.tasks();
     if resume {
-        if let Some(holder) = Lock::holder(&dir.join(RUN_LOCK))? {
-            anyhow::bail!(
-                "{} is being run here by {holder}: stop it before resubmitting it to Slurm",
-                dir.display()
-            );
-        }
-        let queue = if slurm::submissions(dir)?.is_empty() {
-            None
-        } else {
-            Some(slurm::queue()?)
-        };
-        let views = crate::status::views(run, queue.as_ref())?;
-        let keep: Vec<usize> = views
-            .iter()
-            .filter(|v| v.state.resumable())
-            .map(|v| v.task.id)
-            .collect();
-        if keep.is_empty() {
+        tasks = tasks_to_resubmit(run, tasks)?;
+        if tasks.is_empty() {
             println!(
                 "nothing to resubmit: every task of {} is done, running or queued (`rlrt status {}`)",
                 dir.display(),
@@ -633,44 +665,75 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<
             );
             return Ok(ExitCode::SUCCESS);
         }
-        tasks.retain(|t| keep.contains(&t.id));
     }
-    // The script names every path absolutely: tasks start wherever Slurm starts them.
-    let absolute =
-        |p: &Path| std::path::absolute(p).with_context(|| format!("resolving {}", p.display()));
+    let (text, ids) = job_script(run, &tasks, args, fresh)?;
+    if args.dry_run {
+        eprintln!(
+            "dry run: nothing was created or submitted; without --dry-run, rlrt creates {} and submits this script",
+            dir.display()
+        );
+        print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let sub = slurm::submit(dir, &text, &ids).with_context(|| {
+        format!(
+            "submitting {}; the run directory is kept: `rlrt run --resume {} --slurm` submits it again, `rlrt run --resume {}` runs it here",
+            dir.display(),
+            dir.display(),
+            dir.display()
+        )
+    })?;
+    println!(
+        "submitted Slurm job {} — {} array task(s) ({}), script {}",
+        sub.job_id,
+        ids.len(),
+        slurm::array_spec(&ids),
+        dir.join(&sub.script).display()
+    );
+    println!("run directory: {}", dir.display());
+    println!("watch it with `rlrt status {}`", dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Of `tasks`, those a resubmission runs: neither done nor running nor queued. Refused while
+/// the run is being run here.
+fn tasks_to_resubmit(run: &OpenRun, mut tasks: Vec<Task>) -> Result<Vec<Task>> {
+    let dir = &run.plan.dir;
+    if let Some(holder) = Lock::holder(&dir.join(RUN_LOCK))? {
+        anyhow::bail!(
+            "{} is being run here by {holder}: stop it before resubmitting it to Slurm",
+            dir.display()
+        );
+    }
+    let queue = if slurm::submissions(dir)?.is_empty() {
+        None
+    } else {
+        Some(slurm::queue()?)
+    };
+    let views = crate::status::views(run, queue.as_ref())?;
+    let keep: Vec<usize> = views
+        .iter()
+        .filter(|v| v.state.resumable())
+        .map(|v| v.task.id)
+        .collect();
+    tasks.retain(|t| keep.contains(&t.id));
+    Ok(tasks)
+}
+
+/// The job-array script that runs `tasks` of `run`, and the ids of the tasks it runs. The
+/// script names every path absolutely: tasks start wherever Slurm starts them.
+fn job_script(
+    run: &OpenRun,
+    tasks: &[Task],
+    args: &SlurmArgs,
+    fresh: bool,
+) -> Result<(String, Vec<usize>)> {
     let point = &run.points[0];
-    let mem = measured_memory(Path::new(RUNS_ROOT), &run.name).map(|(peak, n)| {
-        let mib = (peak as f64 * 1.25).ceil() as u64 + 256;
-        slurm::Measured {
-            value: format!("{mib}M"),
-            why: format!(
-                "the peak of {n} earlier array task(s) of `{}` was {peak} MiB; +25 % + 256 MiB",
-                run.name
-            ),
-        }
-    });
-    let est = estimate::estimate(&point.scenario, point.registry, Path::new(RUNS_ROOT), 1);
-    let time = est.unknown().is_empty().then(|| {
-        let per = est.per_repetition();
-        slurm::Measured {
-            value: slurm::slurm_time(per * 1.5 + 600.0),
-            why: format!(
-                "earlier runs give {} per repetition (`rlrt check`); x1.5 + 10 min",
-                estimate::duration(per)
-            ),
-        }
-    });
-    let mut plugin_path: Vec<PathBuf> = Vec::new();
-    for p in &point.plugins {
-        if let Some(parent) = p.file.parent() {
-            let abs = absolute(parent)?;
-            if !plugin_path.contains(&abs) {
-                plugin_path.push(abs);
-            }
-        }
-    }
+    let mem = memory_request(run);
+    let time = time_request(point);
+    let plugin_path = plugin_path(point)?;
     let plan = Plan {
-        dir: absolute(dir)?,
+        dir: absolute(&run.plan.dir)?,
         ..run.plan.clone()
     };
     let tasks: Vec<Task> = plan
@@ -694,31 +757,55 @@ fn submit(run: &OpenRun, args: &SlurmArgs, resume: bool, fresh: bool) -> Result<
         fresh,
     };
     let text = slurm::script(&input)?;
-    if args.dry_run {
-        eprintln!(
-            "dry run: nothing was created or submitted; without --dry-run, rlrt creates {} and submits this script",
-            dir.display()
-        );
-        print!("{text}");
-        return Ok(ExitCode::SUCCESS);
+    Ok((text, tasks.iter().map(|t| t.id).collect()))
+}
+
+/// `p` as an absolute path.
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))
+}
+
+/// The memory to ask Slurm for: the peak of earlier array tasks of the scenario, +25 % +
+/// 256 MiB; none without such tasks.
+fn memory_request(run: &OpenRun) -> Option<slurm::Measured> {
+    measured_memory(Path::new(RUNS_ROOT), &run.name).map(|(peak, n)| {
+        let mib = (peak as f64 * 1.25).ceil() as u64 + 256;
+        slurm::Measured {
+            value: format!("{mib}M"),
+            why: format!(
+                "the peak of {n} earlier array task(s) of `{}` was {peak} MiB; +25 % + 256 MiB",
+                run.name
+            ),
+        }
+    })
+}
+
+/// The time to ask Slurm for: the estimate per repetition from earlier runs, x1.5 + 10
+/// minutes; none where some stage has no estimate.
+fn time_request(point: &Session) -> Option<slurm::Measured> {
+    let est = estimate::estimate(&point.scenario, point.registry, Path::new(RUNS_ROOT), 1);
+    est.unknown().is_empty().then(|| {
+        let per = est.per_repetition();
+        slurm::Measured {
+            value: slurm::slurm_time(per * 1.5 + 600.0),
+            why: format!(
+                "earlier runs give {} per repetition (`rlrt check`); x1.5 + 10 min",
+                estimate::duration(per)
+            ),
+        }
+    })
+}
+
+/// The absolute directories of the point's plugin files, each once.
+fn plugin_path(point: &Session) -> Result<Vec<PathBuf>> {
+    let mut plugin_path: Vec<PathBuf> = Vec::new();
+    for p in &point.plugins {
+        if let Some(parent) = p.file.parent() {
+            let abs = absolute(parent)?;
+            if !plugin_path.contains(&abs) {
+                plugin_path.push(abs);
+            }
+        }
     }
-    let ids: Vec<usize> = tasks.iter().map(|t| t.id).collect();
-    let sub = slurm::submit(dir, &text, &ids).with_context(|| {
-        format!(
-            "submitting {}; the run directory is kept: `rlrt run --resume {} --slurm` submits it again, `rlrt run --resume {}` runs it here",
-            dir.display(),
-            dir.display(),
-            dir.display()
-        )
-    })?;
-    println!(
-        "submitted Slurm job {} — {} array task(s) ({}), script {}",
-        sub.job_id,
-        ids.len(),
-        slurm::array_spec(&ids),
-        dir.join(&sub.script).display()
-    );
-    println!("run directory: {}", dir.display());
-    println!("watch it with `rlrt status {}`", dir.display());
-    Ok(ExitCode::SUCCESS)
+    Ok(plugin_path)
 }
