@@ -8,7 +8,7 @@ use rlrt_core::{ActMode, Action, Agent, BuildContext, Obs, ObsData, Space};
 use rlrt_host::runner::{Pipeline, RunArtifacts};
 use rlrt_host::scenario::Stage;
 use rlrt_host::{seed, session};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Which picture to record.
@@ -77,90 +77,38 @@ fn to_rgb(obs: &Obs) -> Result<Frame> {
 
 /// `rlrt render`.
 pub fn render(args: RenderArgs) -> Result<ExitCode> {
-    anyhow::ensure!(
-        args.out
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
-        "--out {}: rlrt render writes an animated GIF, so the file must end in `.gif`, e.g. --out {}",
-        args.out.display(),
-        args.out.with_extension("gif").display()
-    );
-    anyhow::ensure!(args.every >= 1, "--every must be at least 1");
-    anyhow::ensure!(args.max_steps >= 1, "--max-steps must be at least 1");
-    anyhow::ensure!(
-        args.stage.is_none() || args.run.is_some(),
-        "--stage needs --run: the run directory whose checkpoint of that stage acts"
-    );
+    check_args(&args)?;
     let s = session::open(&args.scenario, &[])?;
     let scenario = &s.scenario;
     let tmp = std::env::temp_dir();
     let mut frames: Vec<Frame> = Vec::new();
     let mut returns = Vec::new();
-    let (mut pipeline, mut agent): (Pipeline, Option<Box<dyn Agent>>) =
-        match (&args.run, &args.stage) {
-            (Some(run), Some(stage)) => {
-                let artifacts = RunArtifacts::new(scenario, run, scenario.seed);
-                let (index, train) = scenario
-                    .stages
-                    .iter()
-                    .enumerate()
-                    .find_map(|(i, st)| match st {
-                        Stage::Train(t) if t.name == *stage => Some((i, t)),
-                        _ => None,
-                    })
-                    .with_context(|| format!("the scenario has no Train stage named `{stage}`"))?;
-                let dir = run.join(stage);
-                let ctx = BuildContext {
-                    seed: scenario.stage_seed(scenario.seed, index),
-                    stage_dir: &dir,
-                    artifacts: &artifacts,
-                    progress: &NoProgress,
-                };
-                let pipeline = Pipeline::build(scenario.env_of(&train.env), &train.view, &ctx)?;
-                let agent = rlrt_core::Artifacts::agent(&artifacts, stage)?;
-                (pipeline, Some(agent))
-            }
-            _ => {
-                let ctx = BuildContext {
-                    seed: args.seed,
-                    stage_dir: &tmp,
-                    artifacts: &NoArtifacts,
-                    progress: &NoProgress,
-                };
-                (Pipeline::build(&scenario.env, &[], &ctx)?, None)
-            }
-        };
+    let (mut pipeline, agent): (Pipeline, Option<Box<dyn Agent>>) = match (&args.run, &args.stage) {
+        (Some(run), Some(stage)) => {
+            let (pipeline, agent) = trained(scenario, run, stage)?;
+            (pipeline, Some(agent))
+        }
+        _ => {
+            let ctx = BuildContext {
+                seed: args.seed,
+                stage_dir: &tmp,
+                artifacts: &NoArtifacts,
+                progress: &NoProgress,
+            };
+            (Pipeline::build(&scenario.env, &[], &ctx)?, None)
+        }
+    };
     let n_actions = match pipeline.env.action_space() {
         Space::Discrete(n) => n,
         other => bail!("render supports discrete action spaces, the env has {other:?}"),
     };
-    let mut rng_state = args.seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut actor = Actor {
+        agent,
+        n_actions,
+        rng_state: args.seed.wrapping_add(0x9E37_79B9_7F4A_7C15),
+    };
     for ep in 0..args.episodes {
-        let (mut raw, mut obs) = pipeline.reset(args.seed + ep)?;
-        let (mut ret, mut t) = (0.0, 0u64);
-        loop {
-            if (t as usize).is_multiple_of(args.every) {
-                let picture = match args.picture {
-                    Picture::Human => pipeline.env.render()?.unwrap_or_else(|| raw.clone()),
-                    Picture::State => raw.clone(),
-                };
-                frames.push(to_rgb(&picture)?);
-            }
-            let action = match agent.as_mut() {
-                Some(a) => a.act(&obs, ActMode::Greedy)?,
-                None => {
-                    rng_state = seed::mix(rng_state);
-                    Action::Discrete((rng_state % n_actions as u64) as usize)
-                }
-            };
-            let (step, next) = pipeline.step(&action)?;
-            ret += step.reward;
-            t += 1;
-            (raw, obs) = (step.obs, next);
-            if step.terminated || step.truncated || t >= args.max_steps {
-                break;
-            }
-        }
+        let (ret, t) = record_episode(&mut pipeline, &mut actor, &args, ep, &mut frames)?;
         returns.push(ret);
         tracing::info!("episode {ep}: return {ret:.1} over {t} steps");
     }
@@ -176,6 +124,108 @@ pub fn render(args: RenderArgs) -> Result<ExitCode> {
             .join(", ")
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The checks of `rlrt render`'s arguments that clap does not make.
+fn check_args(args: &RenderArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
+        "--out {}: rlrt render writes an animated GIF, so the file must end in `.gif`, e.g. --out {}",
+        args.out.display(),
+        args.out.with_extension("gif").display()
+    );
+    anyhow::ensure!(args.every >= 1, "--every must be at least 1");
+    anyhow::ensure!(args.max_steps >= 1, "--max-steps must be at least 1");
+    anyhow::ensure!(
+        args.stage.is_none() || args.run.is_some(),
+        "--stage needs --run: the run directory whose checkpoint of that stage acts"
+    );
+    Ok(())
+}
+
+/// The env seen through the view of `Train` stage `stage` of the run in `run`, and the agent
+/// that stage left in its checkpoint.
+fn trained(
+    scenario: &rlrt_host::scenario::Scenario,
+    run: &Path,
+    stage: &str,
+) -> Result<(Pipeline, Box<dyn Agent>)> {
+    let artifacts = RunArtifacts::new(scenario, run, scenario.seed);
+    let (index, train) = scenario
+        .stages
+        .iter()
+        .enumerate()
+        .find_map(|(i, st)| match st {
+            Stage::Train(t) if t.name == *stage => Some((i, t)),
+            _ => None,
+        })
+        .with_context(|| format!("the scenario has no Train stage named `{stage}`"))?;
+    let dir = run.join(stage);
+    let ctx = BuildContext {
+        seed: scenario.stage_seed(scenario.seed, index),
+        stage_dir: &dir,
+        artifacts: &artifacts,
+        progress: &NoProgress,
+    };
+    let pipeline = Pipeline::build(scenario.env_of(&train.env), &train.view, &ctx)?;
+    let agent = rlrt_core::Artifacts::agent(&artifacts, stage)?;
+    Ok((pipeline, agent))
+}
+
+/// What chooses the actions of the recorded episodes.
+struct Actor {
+    /// The trained agent, acting greedily; without one, actions are uniform random.
+    agent: Option<Box<dyn Agent>>,
+    /// The number of actions of the env.
+    n_actions: usize,
+    /// The state of the random actions' stream.
+    rng_state: u64,
+}
+
+impl Actor {
+    /// The action for `obs`.
+    fn act(&mut self, obs: &Obs) -> Result<Action> {
+        Ok(match self.agent.as_mut() {
+            Some(a) => a.act(obs, ActMode::Greedy)?,
+            None => {
+                self.rng_state = seed::mix(self.rng_state);
+                Action::Discrete((self.rng_state % self.n_actions as u64) as usize)
+            }
+        })
+    }
+}
+
+/// Records episode `ep` (seed `args.seed + ep`) into `frames`, every `args.every`-th step;
+/// gives its return and its number of steps.
+fn record_episode(
+    pipeline: &mut Pipeline,
+    actor: &mut Actor,
+    args: &RenderArgs,
+    ep: u64,
+    frames: &mut Vec<Frame>,
+) -> Result<(f64, u64)> {
+    let (mut raw, mut obs) = pipeline.reset(args.seed + ep)?;
+    let (mut ret, mut t) = (0.0, 0u64);
+    loop {
+        if (t as usize).is_multiple_of(args.every) {
+            let picture = match args.picture {
+                Picture::Human => pipeline.env.render()?.unwrap_or_else(|| raw.clone()),
+                Picture::State => raw.clone(),
+            };
+            frames.push(to_rgb(&picture)?);
+        }
+        let action = actor.act(&obs)?;
+        let (step, next) = pipeline.step(&action)?;
+        ret += step.reward;
+        t += 1;
+        (raw, obs) = (step.obs, next);
+        if step.terminated || step.truncated || t >= args.max_steps {
+            break;
+        }
+    }
+    Ok((ret, t))
 }
 
 fn write_gif(path: &std::path::Path, frames: &[Frame]) -> Result<()> {

@@ -168,22 +168,10 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         smooth: args.smooth as usize,
         bootstrap: args.bootstrap as usize,
         seed: args.seed,
-        window: match (args.early, args.early_decisions) {
-            (Some(k), _) => rlrt_report::window::WindowSpec::Episodes {
-                first: usize::try_from(k).context("--early is too large")?,
-            },
-            (None, Some((from, to))) => rlrt_report::window::WindowSpec::Decisions { from, to },
-            (None, None) => rlrt_report::window::WindowSpec::AfterWarmup {
-                decisions: args.window_decisions,
-            },
-        },
+        window: window(args.early, args.early_decisions, args.window_decisions)?,
         sesoi: args.sesoi,
         baseline: args.baseline,
-        band: match args.band {
-            Band::Boot95 => rlrt_report::curves::BandKind::Boot95,
-            Band::Ci95 => rlrt_report::curves::BandKind::Ci95,
-            Band::Sd => rlrt_report::curves::BandKind::Sd,
-        },
+        band: args.band.kind(),
         labelling: rlrt_report::agents::Labelling {
             names: labels,
             pool_different: args.pool_different,
@@ -193,6 +181,52 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
     for w in &summary.warnings {
         eprintln!("warning: {w}");
     }
+    print_returns(&summary);
+    print_learning(&summary);
+    print_verdicts(&summary);
+    if !args.no_strip {
+        write_strips(&summary, &out, args.strip_seed);
+    }
+    println!(
+        "report: {} ({}, summary.md, summary.json)",
+        out.display(),
+        summary.figures.join(", ")
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+impl Band {
+    /// The report's name for the band.
+    fn kind(self) -> rlrt_report::curves::BandKind {
+        match self {
+            Band::Boot95 => rlrt_report::curves::BandKind::Boot95,
+            Band::Ci95 => rlrt_report::curves::BandKind::Ci95,
+            Band::Sd => rlrt_report::curves::BandKind::Sd,
+        }
+    }
+}
+
+/// The early-return window: the first `early` episodes, else the decisions `early_decisions`,
+/// else the `window_decisions` decisions after each stage's warm-up.
+fn window(
+    early: Option<u64>,
+    early_decisions: Option<(u64, u64)>,
+    window_decisions: u64,
+) -> Result<rlrt_report::window::WindowSpec> {
+    Ok(match (early, early_decisions) {
+        (Some(k), _) => rlrt_report::window::WindowSpec::Episodes {
+            first: usize::try_from(k).context("--early is too large")?,
+        },
+        (None, Some((from, to))) => rlrt_report::window::WindowSpec::Decisions { from, to },
+        (None, None) => rlrt_report::window::WindowSpec::AfterWarmup {
+            decisions: window_decisions,
+        },
+    })
+}
+
+/// One line per agent (final return, AUC, throughput) and per comparison (the final return's
+/// difference).
+fn print_returns(summary: &rlrt_report::summary::Summary) {
     for a in &summary.agents {
         println!(
             "{}: {} repetition(s), final return {:.2} [{:.2}, {:.2}], AUC {:.2}, {:.0} env steps/s, {:.0} frames/s",
@@ -218,6 +252,10 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
             c.final_return.p_value
         );
     }
+}
+
+/// The early-return window in words, and per agent whether it learned.
+fn print_learning(summary: &rlrt_report::summary::Summary) {
     println!("window: {}", summary.window.words);
     for a in &summary.agents {
         let l = &a.learning;
@@ -228,6 +266,10 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
         };
         println!("{}: learned: {word} ({})", a.name, l.reason);
     }
+}
+
+/// The verdict of every comparison that has one, on the window return.
+fn print_verdicts(summary: &rlrt_report::summary::Summary) {
     for c in &summary.comparisons {
         let Some(v) = &c.verdict else { continue };
         let interval = v.interval90.map_or(String::new(), |[lo, hi]| {
@@ -251,13 +293,4 @@ pub fn report(args: ReportArgs) -> Result<ExitCode> {
             v.shaping_verdict
         );
     }
-    if !args.no_strip {
-        write_strips(&summary, &out, args.strip_seed);
-    }
-    println!(
-        "report: {} ({}, summary.md, summary.json)",
-        out.display(),
-        summary.figures.join(", ")
-    );
-    Ok(ExitCode::SUCCESS)
 }
