@@ -277,107 +277,125 @@ fn check_summary(summary: &Value, expected: &[(&str, Vec<PathBuf>)]) {
         );
         let episodes: Vec<f64> = reps.iter().map(|r| r.returns.len() as f64).collect();
         assert_eq!(nums(&agent["episodes_per_repetition"]), episodes, "{name}");
+        check_returns(name, agent, &reps, dirs);
+        check_throughput(name, &agent["throughput"], &reps);
+    }
+}
 
-        let auc: Vec<f64> = reps.iter().map(|r| mean(&r.returns)).collect();
-        check_estimate(name, "auc", &agent["auc"], &auc);
-        let finals: Vec<f64> = reps
-            .iter()
-            .map(|r| {
-                let k = (r.returns.len() as f64 / 10.0).ceil().max(1.0) as usize;
-                mean(&r.returns[r.returns.len() - k..])
-            })
-            .collect();
-        check_estimate(name, "final_return", &agent["final_return"], &finals);
-        // The window: the episodes starting in the 4 000 decisions after the stage's warm-up
-        // (warmup_steps in run.ron; none for Random), each start being env_steps − length.
-        let w = &agent["window"];
-        let warmup = w["warmup_decisions"].as_u64().unwrap() as f64;
-        assert_eq!(num(&w["from_decision"]), warmup, "{name}");
-        assert_eq!(num(&w["to_decision"]), warmup + 4000.0, "{name}");
-        let earlies: Vec<f64> = dirs
-            .iter()
-            .map(|d| {
-                let ep = d.join("episodes.csv");
-                let (steps, lengths, rets) = (
-                    column(&ep, "env_steps"),
-                    column(&ep, "length"),
-                    column(&ep, "return"),
-                );
-                let inside: Vec<f64> = (0..rets.len())
-                    .filter(|&i| {
-                        let start = steps[i] - lengths[i];
-                        start >= warmup && start < warmup + 4000.0
-                    })
-                    .map(|i| rets[i])
-                    .collect();
-                mean(&inside)
-            })
-            .collect();
-        check_estimate(name, "early_return", &agent["early_return"], &earlies);
-        let evals: Vec<f64> = reps.iter().map(|r| r.last_eval.unwrap()).collect();
-        check_estimate(
-            name,
-            "final_eval_return",
-            &agent["final_eval_return"],
-            &evals,
-        );
+/// Checks an agent's AUC, final, early (window) and final evaluation returns against its
+/// repetitions' metrics `reps` (read from `dirs`).
+fn check_returns(name: &str, agent: &Value, reps: &[Metrics], dirs: &[PathBuf]) {
+    let auc: Vec<f64> = reps.iter().map(|r| mean(&r.returns)).collect();
+    check_estimate(name, "auc", &agent["auc"], &auc);
+    let finals: Vec<f64> = reps
+        .iter()
+        .map(|r| {
+            let k = (r.returns.len() as f64 / 10.0).ceil().max(1.0) as usize;
+            mean(&r.returns[r.returns.len() - k..])
+        })
+        .collect();
+    check_estimate(name, "final_return", &agent["final_return"], &finals);
+    // The window: the episodes starting in the 4 000 decisions after the stage's warm-up
+    // (warmup_steps in run.ron; none for Random), each start being env_steps − length.
+    let w = &agent["window"];
+    let warmup = w["warmup_decisions"].as_u64().unwrap() as f64;
+    assert_eq!(num(&w["from_decision"]), warmup, "{name}");
+    assert_eq!(num(&w["to_decision"]), warmup + 4000.0, "{name}");
+    let earlies: Vec<f64> = dirs
+        .iter()
+        .map(|d| window_mean(&d.join("episodes.csv"), warmup, warmup + 4000.0))
+        .collect();
+    check_estimate(name, "early_return", &agent["early_return"], &earlies);
+    let evals: Vec<f64> = reps.iter().map(|r| r.last_eval.unwrap()).collect();
+    check_estimate(
+        name,
+        "final_eval_return",
+        &agent["final_eval_return"],
+        &evals,
+    );
+}
 
-        let t = &agent["throughput"];
-        let steps: f64 = reps.iter().map(|r| r.env_steps).sum();
-        let wall: f64 = reps.iter().map(|r| r.wall_time_s).sum();
-        assert!(close(num(&t["env_steps"]), steps), "{name}: {t}");
-        assert!(close(num(&t["wall_time_s"]), wall), "{name}: {t}");
-        assert!(close(num(&t["steps_per_s"]), steps / wall), "{name}: {t}");
-        assert!(
-            close(num(&t["decisions_per_s"]), steps / wall),
-            "{name}: {t}"
-        );
-        // CartPole has no ActionRepeat: a frame per decision, from the `frames` column where
-        // episodes.csv has one.
-        let frames: f64 = reps.iter().map(|r| r.frames.unwrap_or(r.env_steps)).sum();
-        assert!(close(num(&t["frames"]), frames), "{name}: {t}");
-        assert!(close(num(&t["frames_per_s"]), frames / wall), "{name}: {t}");
-        let source = t["frames_source"].as_str().unwrap();
-        if reps.iter().all(|r| r.frames.is_some()) {
-            assert_eq!(source, "frames column", "{name}");
-        } else if reps.iter().all(|r| r.frames.is_none()) {
-            assert_eq!(
-                source, "decisions × 1 (no ActionRepeat in run.ron)",
-                "{name}"
-            );
-        }
-        let component = |c: &str| {
-            t["components"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|x| x["component"] == c)
-                .unwrap_or_else(|| panic!("{name}: no `{c}` component in {t}"))
-                .clone()
-        };
-        let env_time: f64 = reps.iter().map(|r| r.env_time_s).sum();
-        let agent_time: f64 = reps.iter().map(|r| r.agent_time_s).sum();
-        assert!(
-            close(num(&component("env")["time_s"]), env_time),
-            "{name}: {t}"
-        );
-        assert!(
-            close(num(&component("env")["share"]), env_time / wall),
-            "{name}: {t}"
-        );
-        assert!(
-            close(num(&component("agent")["time_s"]), agent_time),
-            "{name}: {t}"
-        );
-        let shares: f64 = ["env", "shaper", "agent", "other"]
-            .iter()
-            .map(|c| num(&component(c)["share"]))
-            .sum();
-        assert!(
-            (shares - 1.0).abs() < 1e-6,
-            "{name}: shares sum to {shares}"
+/// The mean return of the episodes of `episodes_csv` that start in decisions `[from, to)`,
+/// each start being env_steps − length.
+fn window_mean(episodes_csv: &Path, from: f64, to: f64) -> f64 {
+    let (steps, lengths, rets) = (
+        column(episodes_csv, "env_steps"),
+        column(episodes_csv, "length"),
+        column(episodes_csv, "return"),
+    );
+    let inside: Vec<f64> = (0..rets.len())
+        .filter(|&i| {
+            let start = steps[i] - lengths[i];
+            start >= from && start < to
+        })
+        .map(|i| rets[i])
+        .collect();
+    mean(&inside)
+}
+
+/// Checks an agent's throughput `t` (steps, frames and the time split by component) against
+/// its repetitions' metrics `reps`.
+fn check_throughput(name: &str, t: &Value, reps: &[Metrics]) {
+    let steps: f64 = reps.iter().map(|r| r.env_steps).sum();
+    let wall: f64 = reps.iter().map(|r| r.wall_time_s).sum();
+    assert!(close(num(&t["env_steps"]), steps), "{name}: {t}");
+    assert!(close(num(&t["wall_time_s"]), wall), "{name}: {t}");
+    assert!(close(num(&t["steps_per_s"]), steps / wall), "{name}: {t}");
+    assert!(
+        close(num(&t["decisions_per_s"]), steps / wall),
+        "{name}: {t}"
+    );
+    // CartPole has no ActionRepeat: a frame per decision, from the `frames` column where
+    // episodes.csv has one.
+    let frames: f64 = reps.iter().map(|r| r.frames.unwrap_or(r.env_steps)).sum();
+    assert!(close(num(&t["frames"]), frames), "{name}: {t}");
+    assert!(close(num(&t["frames_per_s"]), frames / wall), "{name}: {t}");
+    let source = t["frames_source"].as_str().unwrap();
+    if reps.iter().all(|r| r.frames.is_some()) {
+        assert_eq!(source, "frames column", "{name}");
+    } else if reps.iter().all(|r| r.frames.is_none()) {
+        assert_eq!(
+            source, "decisions × 1 (no ActionRepeat in run.ron)",
+            "{name}"
         );
     }
+    check_components(name, t, reps, wall);
+}
+
+/// Checks the time split of an agent's throughput `t` by component (env and agent time from
+/// the metrics `reps`, shares of the wall time `wall` summing to one).
+fn check_components(name: &str, t: &Value, reps: &[Metrics], wall: f64) {
+    let component = |c: &str| {
+        t["components"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["component"] == c)
+            .unwrap_or_else(|| panic!("{name}: no `{c}` component in {t}"))
+            .clone()
+    };
+    let env_time: f64 = reps.iter().map(|r| r.env_time_s).sum();
+    let agent_time: f64 = reps.iter().map(|r| r.agent_time_s).sum();
+    assert!(
+        close(num(&component("env")["time_s"]), env_time),
+        "{name}: {t}"
+    );
+    assert!(
+        close(num(&component("env")["share"]), env_time / wall),
+        "{name}: {t}"
+    );
+    assert!(
+        close(num(&component("agent")["time_s"]), agent_time),
+        "{name}: {t}"
+    );
+    let shares: f64 = ["env", "shaper", "agent", "other"]
+        .iter()
+        .map(|c| num(&component(c)["share"]))
+        .sum();
+    assert!(
+        (shares - 1.0).abs() < 1e-6,
+        "{name}: shares sum to {shares}"
+    );
 }
 
 #[test]
@@ -396,16 +414,11 @@ fn comparison_report_matches_the_metrics_files() {
         check_figure(&out.join(fig), 2);
     }
     let summary = read_json(&out.join("summary.json"));
-    let dirs = |stage: &str| -> Vec<PathBuf> {
-        (0..3)
-            .map(|k| run.join(format!("rep-{k}")).join(stage))
-            .collect()
-    };
     check_summary(
         &summary,
         &[
-            ("compare-cartpole/random", dirs("random")),
-            ("compare-cartpole/dqn", dirs("dqn")),
+            ("compare-cartpole/random", rep_dirs(&run, "random")),
+            ("compare-cartpole/dqn", rep_dirs(&run, "dqn")),
         ],
     );
     assert_eq!(summary["smooth"], 10);
@@ -418,8 +431,29 @@ fn comparison_report_matches_the_metrics_files() {
             "rep-k ran seed k"
         );
     }
-    // Both agents ran seeds 0, 1, 2: the comparison is paired, its p-values exact over the
-    // 2³ sign vectors.
+    check_paired_comparison(&summary);
+    check_markdown(&out, &summary, &run);
+
+    // Deterministic: the same inputs and seed give the same summary.json, byte for byte.
+    let again = tmp.path().join("again");
+    report(&[run.to_str().unwrap(), "--out", again.to_str().unwrap()]);
+    assert_eq!(
+        std::fs::read(out.join("summary.json")).unwrap(),
+        std::fs::read(again.join("summary.json")).unwrap()
+    );
+    check_pooling_of_another_configuration(tmp.path(), &run);
+}
+
+/// The `stage` directories of the three repetitions of the compare-cartpole run in `run`.
+fn rep_dirs(run: &Path, stage: &str) -> Vec<PathBuf> {
+    (0..3)
+        .map(|k| run.join(format!("rep-{k}")).join(stage))
+        .collect()
+}
+
+/// Checks the comparison of compare-cartpole's two agents: both ran seeds 0, 1, 2, so it is
+/// paired, its p-values exact over the 2³ sign vectors.
+fn check_paired_comparison(summary: &Value) {
     let c = &summary["comparisons"][0];
     assert_eq!(
         (c["a"].as_str(), c["b"].as_str()),
@@ -444,7 +478,11 @@ fn comparison_report_matches_the_metrics_files() {
         assert!(close(num(&got["difference"]), mean(&d)), "{what}: {got}");
         assert_eq!(num(&got["p_value"]), sign_flip_p(&d), "{what}: {got}");
     }
+}
 
+/// Checks that compare-cartpole's summary.md in `out` shows the numbers of `summary`, the
+/// figures, the method and the input `run`.
+fn check_markdown(out: &Path, summary: &Value, run: &Path) {
     // The Markdown tables show the same numbers.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for agent in summary["agents"].as_array().unwrap() {
@@ -473,19 +511,14 @@ fn comparison_report_matches_the_metrics_files() {
     for f in ["return_vs_episodes.png", "bootstrap", run.to_str().unwrap()] {
         assert!(md.contains(f), "summary.md lacks `{f}`:\n{md}");
     }
+}
 
-    // Deterministic: the same inputs and seed give the same summary.json, byte for byte.
-    let again = tmp.path().join("again");
-    report(&[run.to_str().unwrap(), "--out", again.to_str().unwrap()]);
-    assert_eq!(
-        std::fs::read(out.join("summary.json")).unwrap(),
-        std::fs::read(again.join("summary.json")).unwrap()
-    );
-
-    // Another run directory (one repetition, so stages sit directly in it, and a shorter DQN
-    // budget): its DQN ran another configuration, so pooling it with the first is refused,
-    // naming the label, both directories and the difference.
-    let single = tmp.path().join("single");
+/// Checks a report of the compare-cartpole run `run` with another run directory under `tmp`
+/// (one repetition, so stages sit directly in it, and a shorter DQN budget): its DQN ran
+/// another configuration, so pooling it with the first is refused, naming the label, both
+/// directories and the difference; with --pool-different it is pooled, with a warning.
+fn check_pooling_of_another_configuration(tmp: &Path, run: &Path) {
+    let single = tmp.join("single");
     run_scenario(
         &single,
         &[
@@ -497,7 +530,7 @@ fn comparison_report_matches_the_metrics_files() {
             "stages.dqn.budget=Episodes(20)",
         ],
     );
-    let pooled = tmp.path().join("pooled");
+    let pooled = tmp.join("pooled");
     let o = rlrt(&[
         "report",
         run.to_str().unwrap(),
@@ -528,7 +561,7 @@ fn comparison_report_matches_the_metrics_files() {
     ]);
     let summary = read_json(&pooled.join("summary.json"));
     let with_single = |stage: &str| {
-        let mut d = dirs(stage);
+        let mut d = rep_dirs(run, stage);
         d.push(single.join(stage));
         d
     };
@@ -702,67 +735,8 @@ fn an_lpsa_and_a_dqn_ground_stage_are_two_curves() {
     check_figure(&out.join(rlrt_report::FIG_EPISODES), 3);
     check_figure(&out.join(rlrt_report::FIG_WALL_TIME), 3);
 
-    // Throughput in frames and decisions: from the column for dqn, from ActionRepeat(3) in
-    // run.ron for the older lpsa run.
-    let t = &agent(&summary, "dqn/ground")["throughput"];
-    let ep = dqn.join("ground/episodes.csv");
-    let frames: f64 = column(&ep, "frames").iter().sum();
-    let (steps, wall) = (
-        *column(&ep, "env_steps").last().unwrap(),
-        *column(&ep, "wall_time_s").last().unwrap(),
-    );
-    assert_eq!(t["frames_source"], "frames column");
-    assert!(
-        close(num(&t["frames"]), frames) && frames != 3.0 * steps,
-        "{t}"
-    );
-    assert!(close(num(&t["frames_per_s"]), frames / wall), "{t}");
-    assert!(close(num(&t["decisions_per_s"]), steps / wall), "{t}");
-    let t = &agent(&summary, "lpsa/ground")["throughput"];
-    let ep = lpsa.join("ground/episodes.csv");
-    let steps = *column(&ep, "env_steps").last().unwrap();
-    assert_eq!(
-        t["frames_source"],
-        "decisions × 3 (ActionRepeat in run.ron)"
-    );
-    assert!(close(num(&t["frames"]), 3.0 * steps), "{t}");
-    let shares: f64 = t["components"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| num(&c["share"]))
-        .sum();
-    assert!((shares - 1.0).abs() < 1e-6, "the time split is kept: {t}");
-
-    // The shaped stage's diagnostics: Σ F / |return| per episode, Σ F = shaped_return − return.
-    let shaped = agent(&summary, "lpsa/ground");
-    let rets = column(&ep, "return");
-    let f: Vec<f64> = column(&ep, "shaped_return")
-        .iter()
-        .zip(&rets)
-        .map(|(s, r)| s - r)
-        .collect();
-    let ratios: Vec<f64> = f.iter().zip(&rets).map(|(f, r)| f / r.abs()).collect();
-    let sh = &shaped["shaping"];
-    assert_eq!(sh["figure"], "shaping_ratio_lpsa_ground.png");
-    assert!(close(num(&sh["ratio"]["mean"]), mean(&ratios)), "{sh}");
-    assert!(
-        close(num(&sh["final_ratio"]["mean"]), *ratios.last().unwrap()),
-        "{sh}"
-    );
-    assert!(close(num(&sh["mean_shaping"]["mean"]), mean(&f)), "{sh}");
-    assert_eq!(sh["episodes_without_ratio"], 0);
-    assert!(
-        agent(&summary, "dqn/ground")["shaping"].is_null(),
-        "not shaped"
-    );
-    // lpsa/ground is the second agent: its shaping figure is drawn in the second colour, as on
-    // the other figures, and the first agent's colour is not on it.
-    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
-    assert_eq!(
-        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
-        0
-    );
+    check_frames_sources(&summary, &lpsa, &dqn);
+    check_shaping_diagnostics(&summary, &lpsa, &out);
     let figures = summary["figures"].to_string();
     assert!(
         figures.contains("shaping_ratio_lpsa_ground.png"),
@@ -793,6 +767,77 @@ fn an_lpsa_and_a_dqn_ground_stage_are_two_curves() {
         .collect();
     assert_eq!(pairs.len(), 3, "{pairs:?}");
     assert_eq!(summary["comparisons"][2]["final_return"]["p_value"], 1.0);
+}
+
+/// Checks the throughput in frames and decisions of `dqn/ground` (run `dqn`) and
+/// `lpsa/ground` (run `lpsa`).
+fn check_frames_sources(summary: &Value, lpsa: &Path, dqn: &Path) {
+    // Throughput in frames and decisions: from the column for dqn, from ActionRepeat(3) in
+    // run.ron for the older lpsa run.
+    let t = &agent(summary, "dqn/ground")["throughput"];
+    let ep = dqn.join("ground/episodes.csv");
+    let frames: f64 = column(&ep, "frames").iter().sum();
+    let (steps, wall) = (
+        *column(&ep, "env_steps").last().unwrap(),
+        *column(&ep, "wall_time_s").last().unwrap(),
+    );
+    assert_eq!(t["frames_source"], "frames column");
+    assert!(
+        close(num(&t["frames"]), frames) && frames != 3.0 * steps,
+        "{t}"
+    );
+    assert!(close(num(&t["frames_per_s"]), frames / wall), "{t}");
+    assert!(close(num(&t["decisions_per_s"]), steps / wall), "{t}");
+    let t = &agent(summary, "lpsa/ground")["throughput"];
+    let ep = lpsa.join("ground/episodes.csv");
+    let steps = *column(&ep, "env_steps").last().unwrap();
+    assert_eq!(
+        t["frames_source"],
+        "decisions × 3 (ActionRepeat in run.ron)"
+    );
+    assert!(close(num(&t["frames"]), 3.0 * steps), "{t}");
+    let shares: f64 = t["components"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| num(&c["share"]))
+        .sum();
+    assert!((shares - 1.0).abs() < 1e-6, "the time split is kept: {t}");
+}
+
+/// Checks the shaped stage's diagnostics of `lpsa/ground` (run `lpsa`) against its
+/// episodes.csv, and its shaping figure in `out`.
+fn check_shaping_diagnostics(summary: &Value, lpsa: &Path, out: &Path) {
+    // The shaped stage's diagnostics: Σ F / |return| per episode, Σ F = shaped_return − return.
+    let ep = lpsa.join("ground/episodes.csv");
+    let shaped = agent(summary, "lpsa/ground");
+    let rets = column(&ep, "return");
+    let f: Vec<f64> = column(&ep, "shaped_return")
+        .iter()
+        .zip(&rets)
+        .map(|(s, r)| s - r)
+        .collect();
+    let ratios: Vec<f64> = f.iter().zip(&rets).map(|(f, r)| f / r.abs()).collect();
+    let sh = &shaped["shaping"];
+    assert_eq!(sh["figure"], "shaping_ratio_lpsa_ground.png");
+    assert!(close(num(&sh["ratio"]["mean"]), mean(&ratios)), "{sh}");
+    assert!(
+        close(num(&sh["final_ratio"]["mean"]), *ratios.last().unwrap()),
+        "{sh}"
+    );
+    assert!(close(num(&sh["mean_shaping"]["mean"]), mean(&f)), "{sh}");
+    assert_eq!(sh["episodes_without_ratio"], 0);
+    assert!(
+        agent(summary, "dqn/ground")["shaping"].is_null(),
+        "not shaped"
+    );
+    // lpsa/ground is the second agent: its shaping figure is drawn in the second colour, as on
+    // the other figures, and the first agent's colour is not on it.
+    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
+    assert_eq!(
+        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
+        0
+    );
 }
 
 #[test]
@@ -941,17 +986,16 @@ fn hand_numbers(run: &Path, k: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     (early, auc, fin)
 }
 
-#[test]
-fn statistics_match_a_hand_made_data_set() {
-    // Three agents of 5 episodes per repetition: alpha and beta ran seeds 0–3 (paired),
-    // gamma seeds 10–12 (unpaired with both).
-    let (alpha, beta, gamma) = (
-        fixture("report-stats/alpha"),
-        fixture("report-stats/beta"),
-        fixture("report-stats/gamma"),
-    );
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("out");
+/// The three agents of the hand-made data set of `tests/fixtures/report-stats`, 5 episodes per
+/// repetition: alpha and beta ran seeds 0–3 (paired), gamma seeds 10–12 (unpaired with both).
+fn stats_runs() -> [PathBuf; 3] {
+    ["alpha", "beta", "gamma"].map(|name| fixture(&format!("report-stats/{name}")))
+}
+
+/// Reports the three agents of the hand-made data set into `out` with `--early 2 --band sd`;
+/// gives summary.json and stdout.
+fn stats_report(out: &Path) -> (Value, String) {
+    let [alpha, beta, gamma] = stats_runs();
     let (stdout, _) = report_ok(&[
         alpha.to_str().unwrap(),
         beta.to_str().unwrap(),
@@ -963,7 +1007,30 @@ fn statistics_match_a_hand_made_data_set() {
         "--band",
         "sd",
     ]);
-    let summary = read_json(&out.join("summary.json"));
+    (read_json(&out.join("summary.json")), stdout)
+}
+
+/// [`hand_numbers`] of the three agents of the hand-made data set, early return over the
+/// first 2 episodes.
+fn stats_numbers() -> [(Vec<f64>, Vec<f64>, Vec<f64>); 3] {
+    stats_runs().map(|run| hand_numbers(&run, 2))
+}
+
+/// The per-repetition values of `what` (`early_return`, `auc` or `final_return`) among
+/// [`hand_numbers`]' three.
+fn metric(n: &(Vec<f64>, Vec<f64>, Vec<f64>), what: &str) -> Vec<f64> {
+    match what {
+        "early_return" => n.0.clone(),
+        "auc" => n.1.clone(),
+        _ => n.2.clone(),
+    }
+}
+
+#[test]
+fn statistics_match_a_hand_made_data_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let (summary, stdout) = stats_report(&out);
     assert_eq!(
         names(&summary),
         ["alpha/train", "beta/train", "gamma/train"]
@@ -975,11 +1042,7 @@ fn statistics_match_a_hand_made_data_set() {
         .unwrap()
         .contains("standard deviation"));
 
-    let numbers = [
-        hand_numbers(&alpha, 2),
-        hand_numbers(&beta, 2),
-        hand_numbers(&gamma, 2),
-    ];
+    let numbers = stats_numbers();
     // The fixture's numbers, written out: alpha's early returns are 11, 21, 6, 1.
     assert_eq!(numbers[0].0, vec![11.0, 21.0, 6.0, 1.0]);
     assert_eq!(numbers[2].2, vec![1.0, 3.0, 5.0]);
@@ -997,25 +1060,29 @@ fn statistics_match_a_hand_made_data_set() {
         vec![10.0, 11.0, 12.0]
     );
 
-    let comparison = |a: &str, b: &str| -> Value {
-        summary["comparisons"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|c| c["a"] == a && c["b"] == b)
-            .unwrap_or_else(|| panic!("no {a} − {b}"))
-            .clone()
-    };
-    let metric = |n: &(Vec<f64>, Vec<f64>, Vec<f64>), what: &str| -> Vec<f64> {
-        match what {
-            "early_return" => n.0.clone(),
-            "auc" => n.1.clone(),
-            _ => n.2.clone(),
-        }
-    };
+    // Every figure says its smoothing and band (the subtitle), drawn for the three agents.
+    check_figure(&out.join(rlrt_report::FIG_EPISODES), 3);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("## Comparisons")
+            && md.contains("| alpha/train − beta/train | paired by seed (4) |"),
+        "{md}"
+    );
+    assert!(md.contains("mean ± one sample standard deviation"), "{md}");
+    assert!(
+        stdout.contains("alpha/train − beta/train (paired)"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn a_paired_comparison_of_the_hand_made_data_set_is_exact_over_the_sign_flips() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (summary, _) = stats_report(&tmp.path().join("out"));
+    let numbers = stats_numbers();
     // alpha − beta, paired by seed: per-seed differences, their mean, the exact sign-flip
     // p-value over all 2⁴ = 16 sign vectors.
-    let c = comparison("alpha/train", "beta/train");
+    let c = comparison(&summary, "alpha/train", "beta/train");
     assert_eq!(
         (c["paired"].as_bool(), c["exact"].as_bool()),
         (Some(true), Some(true))
@@ -1061,14 +1128,20 @@ fn statistics_match_a_hand_made_data_set() {
         nums(&c["early_return"]["per_seed"]),
         vec![1.0, 2.0, 3.0, 4.0]
     );
+}
 
+#[test]
+fn unpaired_comparisons_of_the_hand_made_data_set_are_exact_over_the_label_splits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (summary, _) = stats_report(&tmp.path().join("out"));
+    let numbers = stats_numbers();
     // alpha − gamma and beta − gamma, unpaired: the difference of the means and the exact
     // label-permutation p-value over all C(7, 4) = 35 splits.
     for (i, a, b) in [
         (0, "alpha/train", "gamma/train"),
         (1, "beta/train", "gamma/train"),
     ] {
-        let c = comparison(a, b);
+        let c = comparison(&summary, a, b);
         assert_eq!(
             (c["paired"].as_bool(), c["exact"].as_bool()),
             (Some(false), Some(true))
@@ -1097,10 +1170,15 @@ fn statistics_match_a_hand_made_data_set() {
     // {1, 1, 5}, {1, 1, 6} and {1, 3, 5} (twice, either 1); alpha's to at most 15 for
     // {1, 1, 3, 5}, {1, 1, 3, 6}, {1, 1, 5, 6} and {1, 3, 5, 6} (twice): 10 of the 35 splits.
     assert_eq!(
-        num(&comparison("alpha/train", "gamma/train")["early_return"]["p_value"]),
+        num(&comparison(&summary, "alpha/train", "gamma/train")["early_return"]["p_value"]),
         10.0 / 35.0
     );
+}
 
+#[test]
+fn the_default_window_of_agents_without_a_warm_up_starts_at_decision_zero() {
+    let [alpha, _, gamma] = stats_runs();
+    let tmp = tempfile::tempdir().unwrap();
     let again = tmp.path().join("again");
     report_ok(&[
         alpha.to_str().unwrap(),
@@ -1123,20 +1201,6 @@ fn statistics_match_a_hand_made_data_set() {
         "early_return",
         &agent(&s, "alpha/train")["early_return"],
         &hand_numbers(&alpha, 5).0,
-    );
-
-    // Every figure says its smoothing and band (the subtitle), drawn for the three agents.
-    check_figure(&out.join(rlrt_report::FIG_EPISODES), 3);
-    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    assert!(
-        md.contains("## Comparisons")
-            && md.contains("| alpha/train − beta/train | paired by seed (4) |"),
-        "{md}"
-    );
-    assert!(md.contains("mean ± one sample standard deviation"), "{md}");
-    assert!(
-        stdout.contains("alpha/train − beta/train (paired)"),
-        "{stdout}"
     );
 }
 
@@ -1289,8 +1353,11 @@ fn comparison<'a>(summary: &'a Value, a: &str, b: &str) -> &'a Value {
 /// The three ground runs differ only in stage 0's shaper, so their pairs share streams.
 #[test]
 fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
-    let dir = |name: &str| fixture(&format!("report-verdict/{name}"));
-    let (omega0, lpsa, dqn) = (dir("omega0"), dir("lpsa"), dir("dqn"));
+    let (omega0, lpsa, dqn) = (
+        verdict_run("omega0"),
+        verdict_run("lpsa"),
+        verdict_run("dqn"),
+    );
     let s = |p: &PathBuf| p.to_str().unwrap().to_string();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("all");
@@ -1336,22 +1403,53 @@ fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
     assert_eq!(w["warmup_source"], "warmup_steps in run.ron");
     assert_eq!(nums(&w["episodes_per_repetition"]), vec![8.0; 8]);
 
-    // Learning check: post-warm-up mean minus warm-up mean, per seed 47 + k for dqn.
-    let l = &agent(&summary, "dqn/ground")["learning"];
+    check_learning_check(&summary);
+    check_holm_verdicts(&summary);
+    check_tost_and_interval(&summary);
+    check_verdict_tables(&out, &stdout);
+    // One colour per agent on every figure: lpsa/ground (the second agent) has the second
+    // colour on its shaping figure too, and not the first.
+    for fig in [
+        rlrt_report::FIG_EPISODES,
+        rlrt_report::FIG_DECISIONS,
+        rlrt_report::FIG_WALL_TIME,
+    ] {
+        check_figure(&out.join(fig), 3);
+    }
+    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
+    assert_eq!(
+        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
+        0
+    );
+}
+
+/// A run directory of the hand-made data set of `tests/fixtures/report-verdict`.
+fn verdict_run(name: &str) -> PathBuf {
+    fixture(&format!("report-verdict/{name}"))
+}
+
+/// Checks the learning check of `dqn/ground` in the report of the three ground runs:
+/// post-warm-up mean minus warm-up mean, per seed 47 + k.
+fn check_learning_check(summary: &Value) {
+    let l = &agent(summary, "dqn/ground")["learning"];
     let want: Vec<f64> = (0..8).map(|k| 47.0 + k as f64).collect();
     assert_eq!(nums(&l["per_repetition"]), want);
     let half = 2.364_624_252 * (6.0_f64).sqrt() / 8f64.sqrt(); // t(0.975, 7) · s/√8, s² = 6
     assert!(close(num(&l["mean"]), 50.5), "{l}");
     assert!((num(&l["lo"]) - (50.5 - half)).abs() < 1e-6, "{l}");
     assert_eq!(l["learned"], "yes");
+}
 
+/// Checks the verdicts of the three ground runs' comparisons: their exact p-values, Holm's
+/// adjustment over the three, and their shared streams.
+fn check_holm_verdicts(summary: &Value) {
     // Exact sign-flip p-values over 2⁸ = 256 sign vectors: 2/256 where every difference has
     // one sign (omega0 − lpsa all negative, lpsa − dqn = 10 … 17), 1 for omega0 − dqn (Σ e = 0).
     // Holm over the three: sorted 2/256 × 3 = 0.0234375, 2/256 × 2 raised to it, 1 × 1 = 1.
     let (c1, c2, c3) = (
-        comparison(&summary, "omega0/ground", "lpsa/ground"),
-        comparison(&summary, "omega0/ground", "dqn/ground"),
-        comparison(&summary, "lpsa/ground", "dqn/ground"),
+        comparison(summary, "omega0/ground", "lpsa/ground"),
+        comparison(summary, "omega0/ground", "dqn/ground"),
+        comparison(summary, "lpsa/ground", "dqn/ground"),
     );
     for (c, p, holm, word) in [
         (c1, 2.0 / 256.0, 0.0234375, "worse"),
@@ -1387,6 +1485,14 @@ fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
         "{}",
         c3["streams"]
     );
+}
+
+/// Checks TOST for omega0 − dqn and the 90 % interval of lpsa − dqn.
+fn check_tost_and_interval(summary: &Value) {
+    let (c2, c3) = (
+        comparison(summary, "omega0/ground", "dqn/ground"),
+        comparison(summary, "lpsa/ground", "dqn/ground"),
+    );
     // TOST for omega0 − dqn: d = e, mean 0, s² = 0.6/7; the 90 % paired-t interval is
     // ± t(0.95, 7) · s/√8 = ± 0.196107, inside ±2.
     let t = &c2["verdict"]["tost"];
@@ -1401,7 +1507,11 @@ fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
     let i90 = nums(&c3["verdict"]["interval90"]);
     let h = 1.894_578_605 * 6f64.sqrt() / 8f64.sqrt();
     assert!((i90[0] - (13.5 - h)).abs() < 1e-6 && (i90[1] - (13.5 + h)).abs() < 1e-6);
+}
 
+/// Checks that summary.md in `out` and the `stdout` of the report of the three ground runs
+/// show the window, the learning check and the verdicts.
+fn check_verdict_tables(out: &Path, stdout: &str) {
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for needle in [
         "Early return (episodes starting in decisions 100–4 100)",
@@ -1426,21 +1536,13 @@ fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
             && stdout.contains("window: episodes starting in decisions 100–4 100"),
         "{stdout}"
     );
-    // One colour per agent on every figure: lpsa/ground (the second agent) has the second
-    // colour on its shaping figure too, and not the first.
-    for fig in [
-        rlrt_report::FIG_EPISODES,
-        rlrt_report::FIG_DECISIONS,
-        rlrt_report::FIG_WALL_TIME,
-    ] {
-        check_figure(&out.join(fig), 3);
-    }
-    check_figure_colours(&out.join("shaping_ratio_lpsa_ground.png"), &[1]);
-    assert_eq!(
-        colour_pixels(&out.join("shaping_ratio_lpsa_ground.png"), 0),
-        0
-    );
+}
 
+#[test]
+fn a_smaller_sesoi_makes_equivalence_inconclusive_and_none_leaves_it_untested() {
+    let (omega0, dqn) = (verdict_run("omega0"), verdict_run("dqn"));
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let tmp = tempfile::tempdir().unwrap();
     // A smaller Δ: the interval ±0.196 is not inside ±0.15, so omega0 − dqn is inconclusive.
     let narrow = tmp.path().join("narrow");
     report_ok(&[
@@ -1465,7 +1567,13 @@ fn verdicts_holm_tost_and_the_learning_check_on_a_hand_made_data_set() {
     assert_eq!(v["word"], "inconclusive");
     assert!(v["tost"].is_null());
     assert!(v["notes"].to_string().contains("no --sesoi"), "{v}");
+}
 
+#[test]
+fn window_decisions_sets_the_length_of_the_decision_window() {
+    let dqn = verdict_run("dqn");
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let tmp = tempfile::tempdir().unwrap();
     // --window-decisions 200: episodes starting in decisions 100–300, episodes 3–6.
     let short = tmp.path().join("short");
     report_ok(&[
