@@ -55,11 +55,46 @@ pub struct Transition<'a> {
     pub truncated: bool,
 }
 
+/// One training episode played away from its agent, on one of the runner's worker threads (see
+/// [`Agent::players`]): it acts and observes as the agent would in that episode, and its
+/// [`outcome`](EpisodePlayer::outcome) is all the agent learns from the episode.
+pub trait EpisodePlayer: Send {
+    /// Called with the first observation of the episode.
+    fn begin(&mut self, obs: &Obs) -> Result<()>;
+    /// Chooses an action for `obs` (the exploration policy of the agent's episode).
+    fn act(&mut self, obs: &Obs) -> Result<Action>;
+    /// Records a transition of the episode.
+    fn observe(&mut self, transition: &Transition<'_>) -> Result<()>;
+    /// What the agent's [`Agent::commit_played`] takes in once the episode has ended.
+    fn outcome(&self) -> Result<Metrics>;
+}
+
+impl<P: EpisodePlayer + ?Sized> EpisodePlayer for Box<P> {
+    fn begin(&mut self, obs: &Obs) -> Result<()> {
+        (**self).begin(obs)
+    }
+    fn act(&mut self, obs: &Obs) -> Result<Action> {
+        (**self).act(obs)
+    }
+    fn observe(&mut self, transition: &Transition<'_>) -> Result<()> {
+        (**self).observe(transition)
+    }
+    fn outcome(&self) -> Result<Metrics> {
+        (**self).outcome()
+    }
+}
+
 /// A learning agent.
 ///
 /// The runner calls, per episode: [`Agent::begin_episode`], then per step [`Agent::act`],
 /// [`Agent::observe`] and [`Agent::learn`]. The agent decides inside `learn` whether an update is
 /// due (warm-up, learning frequency).
+///
+/// An agent whose next training episodes do not depend on one another (an evolution strategy
+/// evaluating a population) may instead hand them out as [`EpisodePlayer`]s, which the runner
+/// plays on [`Agent::workers`] threads, each with its own env, and commits in episode order with
+/// [`Agent::commit_played`]. Episode `i` is reset with the same seed either way, so the results
+/// do not depend on the number of workers.
 pub trait Agent: Send {
     /// Chooses an action for `obs`.
     fn act(&mut self, obs: &Obs, mode: ActMode) -> Result<Action>;
@@ -94,6 +129,28 @@ pub trait Agent: Send {
     fn progress_note(&self) -> Option<String> {
         None
     }
+    /// How many worker threads may play this agent's training episodes at once (see
+    /// [`Agent::players`]). Default 1: the agent plays every episode itself, in the runner's
+    /// thread.
+    fn workers(&self) -> usize {
+        1
+    }
+    /// Players for the next training episodes, in episode order (at most `max` of them), when
+    /// those episodes can be played concurrently: each player's actions depend on the agent's
+    /// state now and on its own episode alone. The runner commits every outcome in order with
+    /// [`Agent::commit_played`] before it asks again; when it stops early it drops the players it
+    /// has not committed, and the agent must then carry on as if they had never been handed out
+    /// (the next call, or [`Agent::begin_episode`], starts again at the first uncommitted episode).
+    /// Empty (the default): the agent plays its next episode itself.
+    fn players(&mut self, _max: usize) -> Result<Vec<Box<dyn EpisodePlayer>>> {
+        Ok(Vec::new())
+    }
+    /// Takes in the [`outcome`](EpisodePlayer::outcome) of the next training episode, played by
+    /// the first uncommitted player of [`Agent::players`]: afterwards the agent is in the state
+    /// that playing the episode itself would have left it in.
+    fn commit_played(&mut self, _outcome: &Metrics) -> Result<()> {
+        anyhow::bail!("this agent hands out no episode players, so it has none to commit")
+    }
     /// Writes the agent's full state (networks, optimiser, replay, counters, RNG) into `dir`.
     fn save(&self, dir: &Path) -> Result<()>;
     /// Restores what [`Agent::save`] wrote; continuing afterwards is bit-identical.
@@ -127,6 +184,15 @@ impl<A: Agent + ?Sized> Agent for Box<A> {
     }
     fn progress_note(&self) -> Option<String> {
         (**self).progress_note()
+    }
+    fn workers(&self) -> usize {
+        (**self).workers()
+    }
+    fn players(&mut self, max: usize) -> Result<Vec<Box<dyn EpisodePlayer>>> {
+        (**self).players(max)
+    }
+    fn commit_played(&mut self, outcome: &Metrics) -> Result<()> {
+        (**self).commit_played(outcome)
     }
     fn save(&self, dir: &Path) -> Result<()> {
         (**self).save(dir)

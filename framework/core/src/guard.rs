@@ -6,7 +6,7 @@
 //! `catch_unwind` runs on the plugin's side of the boundary and the panic comes back as an error.
 
 use crate::abstraction::Abstraction;
-use crate::agent::{ActMode, Agent, Metrics, Transition};
+use crate::agent::{ActMode, Agent, EpisodePlayer, Metrics, Transition};
 use crate::config::{
     AbstractionConfig, AgentConfig, EnvConfig, ShaperConfig, Validate, WrapperConfig,
 };
@@ -134,11 +134,47 @@ impl<A: Agent> Agent for Guarded<A> {
         .ok()
         .flatten()
     }
+    fn workers(&self) -> usize {
+        catch(self.name, "workers", || Ok(self.inner.workers())).unwrap_or(1)
+    }
+    fn players(&mut self, max: usize) -> Result<Vec<Box<dyn EpisodePlayer>>> {
+        let players = catch(self.name, "players", || self.inner.players(max))?;
+        Ok(players
+            .into_iter()
+            .map(|p| Box::new(Guarded::new(self.name, p)) as Box<dyn EpisodePlayer>)
+            .collect())
+    }
+    fn commit_played(&mut self, outcome: &Metrics) -> Result<()> {
+        catch(self.name, "commit_played", || {
+            self.inner.commit_played(outcome)
+        })
+    }
     fn save(&self, dir: &Path) -> Result<()> {
         catch(self.name, "save", || self.inner.save(dir))
     }
     fn load(&mut self, dir: &Path) -> Result<()> {
         catch(self.name, "load", || self.inner.load(dir))
+    }
+}
+
+impl<P: EpisodePlayer> EpisodePlayer for Guarded<P> {
+    fn begin(&mut self, obs: &Obs) -> Result<()> {
+        catch(self.name, "begin (episode player)", || {
+            self.inner.begin(obs)
+        })
+    }
+    fn act(&mut self, obs: &Obs) -> Result<Action> {
+        catch(self.name, "act (episode player)", || self.inner.act(obs))
+    }
+    fn observe(&mut self, t: &Transition<'_>) -> Result<()> {
+        catch(self.name, "observe (episode player)", || {
+            self.inner.observe(t)
+        })
+    }
+    fn outcome(&self) -> Result<Metrics> {
+        catch(self.name, "outcome (episode player)", || {
+            self.inner.outcome()
+        })
     }
 }
 

@@ -29,7 +29,7 @@ pub mod space;
 pub mod wrappers;
 
 pub use abstraction::Abstraction;
-pub use agent::{ActMode, Agent, EpisodeSummary, MetricColumn, Metrics, Transition};
+pub use agent::{ActMode, Agent, EpisodePlayer, EpisodeSummary, MetricColumn, Metrics, Transition};
 pub use bench::BenchRecord;
 pub use component::Component;
 pub use config::{
