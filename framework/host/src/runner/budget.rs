@@ -93,6 +93,14 @@ impl Limit {
         }
     }
 
+    /// The training episodes left after `episodes` (unbounded unless the budget counts them).
+    pub(super) fn episodes_left(&self, episodes: u64) -> u64 {
+        match *self {
+            Limit::Episodes(n) => n.saturating_sub(episodes),
+            _ => u64::MAX,
+        }
+    }
+
     /// Under a step budget, the decisions left after `env_steps` (an episode is cut there).
     pub(super) fn steps_left(&self, env_steps: u64) -> Option<u64> {
         match *self {

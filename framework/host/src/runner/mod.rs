@@ -8,6 +8,10 @@
 //! [`episodes`]), `eval.csv` (greedy evaluations), `checkpoint/` (the agent's full state and the
 //! runner's counters; see [`checkpoint`]) and `status.json` (why it stopped). An unfinished stage
 //! continues from its checkpoint, with every table cut back to the checkpoint's row counts.
+//!
+//! An agent whose episodes are independent (World Models' population) may have them played on
+//! worker threads with an env each; the stage loop still commits them one at a time, in episode
+//! order (see `workers.rs`).
 
 mod artifacts;
 mod budget;
@@ -18,6 +22,7 @@ mod evaluate;
 mod fit;
 mod pipeline;
 mod train;
+mod workers;
 
 pub use artifacts::RunArtifacts;
 pub use episodes::{episode_columns, LEADING_COLUMNS, TRAILING_COLUMNS};

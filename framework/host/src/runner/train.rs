@@ -5,11 +5,15 @@ use super::checkpoint::{self, Progressed};
 use super::episodes::{EpisodeRecord, EpisodeTable, RecentReturns};
 use super::evaluate::Evaluation;
 use super::pipeline::{build_agent, build_shaper, Pipeline};
+use super::workers::Pool;
 use super::{RunOptions, StageStatus};
 use crate::scenario::{Scenario, TrainStage};
 use crate::seed;
 use anyhow::{bail, Context, Result};
-use rlrt_core::{ActMode, Agent, BuildContext, ShapeInput, Shaper, Transition};
+use rlrt_core::{
+    ActMode, Action, Agent, BuildContext, EpisodePlayer, Metrics, Obs, ShapeInput, Shaper,
+    Transition,
+};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -40,6 +44,7 @@ pub(super) fn train(
     let (started, offset) = (Instant::now(), at.wall_time_s);
     let elapsed = || offset + started.elapsed().as_secs_f64();
     let mut recent = RecentReturns::default();
+    let mut pool = start_workers(scenario, t, ctx, agent.as_ref(), shaper.is_some())?;
 
     let stopped = loop {
         if let Some(stop) = limit.reached(at.episodes, at.env_steps, elapsed()) {
@@ -50,16 +55,50 @@ pub(super) fn train(
         }
         let seed = seed::episode_seed(ctx.seed, at.episodes);
         let steps_left = limit.steps_left(at.env_steps);
-        let ep = run_episode(&mut pipeline, agent.as_mut(), shaper.as_deref_mut(), seed, steps_left)
-            .with_context(|| {
-                format!(
-                    "stage `{}`, episode {} (env step {}); the rows of the episodes before it are in {}",
-                    t.name,
+        let failed = || {
+            format!(
+                "stage `{}`, episode {} (env step {}); the rows of the episodes before it are in {}",
+                t.name,
+                at.episodes,
+                at.env_steps,
+                episodes.path().display()
+            )
+        };
+        let played = match pool.as_mut() {
+            Some(pool) => pool
+                .next(
+                    agent.as_mut(),
                     at.episodes,
-                    at.env_steps,
-                    episodes.path().display()
+                    limit.episodes_left(at.episodes),
+                    ctx.seed,
+                    steps_left,
                 )
-            })?;
+                .with_context(failed)?,
+            None => None,
+        };
+        let ep = match played {
+            // Played to its end within the decisions left: commit it.
+            Some(p) if steps_left.is_none_or(|n| p.record.length <= n) => {
+                agent.commit_played(&p.outcome).with_context(failed)?;
+                p.record
+            }
+            other => {
+                // A played episode that the step budget cuts shorter is played again here, cut
+                // where the budget cuts it; the episodes handed out after it are dropped.
+                if let (Some(_), Some(pool)) = (other, pool.as_mut()) {
+                    pool.discard();
+                }
+                run_episode(
+                    &mut pipeline,
+                    agent.as_mut(),
+                    shaper.as_deref_mut(),
+                    seed,
+                    steps_left,
+                    &|| false,
+                )
+                .with_context(failed)?
+            }
+        };
         at.episodes += 1;
         at.env_steps += ep.length;
         episodes.append(&at, elapsed(), &ep, &agent.state_metrics())?;
@@ -77,6 +116,7 @@ pub(super) fn train(
             checkpoint::save(dir, agent.as_ref(), &at)?;
         }
     };
+    drop(pool);
     if let (Some(e), Stop::Budget(_)) = (evaluation.as_mut(), &stopped) {
         e.after_budget(agent.as_mut(), &mut at, elapsed())?;
     }
@@ -102,19 +142,93 @@ fn resume(agent: &mut dyn Agent, dir: &Path, stage: &str, at: Progressed) -> Res
     Ok(at)
 }
 
+/// The worker threads that play the agent's episodes, when it asks for more than one
+/// ([`Agent::workers`]): one pipeline of the stage's env and view each. A stage with a shaper
+/// plays its episodes in the runner's thread (a shaper is one object, called in episode order).
+fn start_workers(
+    scenario: &Scenario,
+    t: &TrainStage,
+    ctx: &BuildContext<'_>,
+    agent: &dyn Agent,
+    shaped: bool,
+) -> Result<Option<Pool>> {
+    let workers = agent.workers();
+    if workers <= 1 {
+        return Ok(None);
+    }
+    if shaped {
+        tracing::warn!(
+            stage = %t.name,
+            workers,
+            "the stage has a shaper: its episodes are played one at a time in the runner's thread"
+        );
+        return Ok(None);
+    }
+    let pipelines = (0..workers)
+        .map(|_| Pipeline::build(scenario.env_of(&t.env), &t.view, ctx))
+        .collect::<Result<Vec<_>>>()
+        .with_context(|| format!("stage `{}`: building the envs of {workers} workers", t.name))?;
+    tracing::info!(stage = %t.name, workers, "training episodes played on worker threads");
+    Pool::start(pipelines).map(Some)
+}
+
+/// What plays a training episode: the agent itself, or one of its [`EpisodePlayer`]s.
+pub(super) trait Plays {
+    /// The episode starts with `obs`.
+    fn begin(&mut self, obs: &Obs) -> Result<()>;
+    /// The exploration policy's action.
+    fn act(&mut self, obs: &Obs) -> Result<Action>;
+    /// A transition of the episode.
+    fn observe(&mut self, t: &Transition<'_>) -> Result<()>;
+    /// The updates that are due.
+    fn learn(&mut self) -> Result<Option<Metrics>>;
+}
+
+impl Plays for dyn Agent + '_ {
+    fn begin(&mut self, obs: &Obs) -> Result<()> {
+        self.begin_episode(obs)
+    }
+    fn act(&mut self, obs: &Obs) -> Result<Action> {
+        Agent::act(self, obs, ActMode::Explore)
+    }
+    fn observe(&mut self, t: &Transition<'_>) -> Result<()> {
+        Agent::observe(self, t)
+    }
+    fn learn(&mut self) -> Result<Option<Metrics>> {
+        Agent::learn(self)
+    }
+}
+
+impl Plays for dyn EpisodePlayer + '_ {
+    fn begin(&mut self, obs: &Obs) -> Result<()> {
+        EpisodePlayer::begin(self, obs)
+    }
+    fn act(&mut self, obs: &Obs) -> Result<Action> {
+        EpisodePlayer::act(self, obs)
+    }
+    fn observe(&mut self, t: &Transition<'_>) -> Result<()> {
+        EpisodePlayer::observe(self, t)
+    }
+    fn learn(&mut self) -> Result<Option<Metrics>> {
+        Ok(None)
+    }
+}
+
 /// One training episode from a reset with `seed`: per decision the agent acts, the env steps,
 /// the shaper adds `F`, the agent observes `r + F` and learns. Under a step budget, the episode
-/// is cut (truncated, so the agent bootstraps) after `steps_left` decisions.
-fn run_episode(
+/// is cut (truncated, so the agent bootstraps) after `steps_left` decisions. `cancelled` is asked
+/// before every decision; once it says yes the episode ends with an error.
+pub(super) fn run_episode<P: Plays + ?Sized>(
     pipeline: &mut Pipeline,
-    agent: &mut dyn Agent,
+    agent: &mut P,
     mut shaper: Option<&mut (dyn Shaper + '_)>,
     seed: u64,
     steps_left: Option<u64>,
+    cancelled: &dyn Fn() -> bool,
 ) -> Result<EpisodeRecord> {
     let episode_start = Instant::now();
     let (mut raw, mut obs) = pipeline.reset(seed)?;
-    agent.begin_episode(&obs)?;
+    agent.begin(&obs)?;
     if let Some(s) = shaper.as_mut() {
         s.begin_episode(&raw)?;
     }
@@ -123,8 +237,11 @@ fn run_episode(
         ..Default::default()
     };
     loop {
+        if cancelled() {
+            bail!("the episode was cancelled");
+        }
         let mut lap = Laps::start();
-        let action = agent.act(&obs, ActMode::Explore)?;
+        let action = agent.act(&obs)?;
         lap.add_to(&mut ep.agent_time_s);
         let (step, next_obs) = pipeline.step(&action)?;
         lap.add_to(&mut ep.env_time_s);
