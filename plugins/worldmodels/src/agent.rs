@@ -12,8 +12,13 @@
 //! `h` starts at zero in every episode ([`Agent::begin_episode`]).
 //!
 //! Greedy actions use the CMA-ES mean with a separate recurrent state, so they do not disturb
-//! training; that state is reset by `begin_episode` only, since the runner's greedy evaluation
-//! does not announce its episodes.
+//! training; that state is reset by `begin_episode` and `begin_eval_episode`.
+//!
+//! The episodes of a generation do not depend on one another, so with `workers` above 1 the
+//! agent hands them out as [`CandidatePlayer`]s ([`Agent::players`]): the runner plays them on
+//! that many threads, each with its own env, and commits their returns in episode order. Episode
+//! `i` is reset with the seed of index `i` and played by candidate `i / rollouts` however many
+//! workers there are, so `generations.csv` and the CMA-ES state do not depend on the count.
 
 use crate::cmaes::CmaEs;
 use crate::controller::{Controller, Output};
@@ -22,10 +27,11 @@ use crate::rnn::MdnRnn;
 use crate::WorldModelsConfig;
 use anyhow::{ensure, Context};
 use rlrt_core::metrics::MetricsTable;
-use rlrt_core::{ActMode, Action, Agent, Metrics, Obs, Space, Transition};
+use rlrt_core::{ActMode, Action, Agent, EpisodePlayer, Metrics, Obs, Space, Transition};
 use rlrt_nn::Tensors;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Columns of `generations.csv`.
@@ -63,7 +69,7 @@ struct Progress {
 /// The World Models agent.
 pub struct WorldModelsAgent {
     cfg: WorldModelsConfig,
-    rnn: MdnRnn<f32>,
+    rnn: Arc<MdnRnn<f32>>,
     controller: Controller,
     es: CmaEs,
     /// The candidates of the current generation (empty between generations).
@@ -77,6 +83,8 @@ pub struct WorldModelsAgent {
     started: Instant,
     wall_offset: f64,
     stage_dir: PathBuf,
+    /// Threads that may play the generation's episodes at once.
+    workers: usize,
 }
 
 impl WorldModelsAgent {
@@ -153,7 +161,10 @@ impl WorldModelsAgent {
             started: Instant::now(),
             wall_offset: 0.0,
             stage_dir: stage_dir.to_path_buf(),
-            rnn,
+            rnn: Arc::new(rnn),
+            workers: cfg
+                .workers
+                .unwrap_or_else(rlrt_nn::threads::default_threads),
         })
     }
 
@@ -178,13 +189,21 @@ impl WorldModelsAgent {
     }
 
     fn act_with(&self, theta: &[f64], z: &[f32], state: &mut LstmState<f32>) -> Action {
-        let mut x = Vec::with_capacity(z.len() + state.h.len());
-        x.extend_from_slice(z);
-        x.extend_from_slice(&state.h);
-        let action = self.controller.act(theta, &x);
-        let encoded = Controller::encode_action(&action, self.rnn.action_dim);
-        self.rnn.step(z, &encoded, state);
-        action
+        act_with(&self.controller, &self.rnn, theta, z, state)
+    }
+
+    /// Adds the return of the episode that just ended to its candidate's sum, and tells CMA-ES
+    /// when it was the generation's last.
+    fn end_episode(&mut self, episode_return: f64) -> anyhow::Result<()> {
+        let k = self.candidate();
+        self.progress.return_sums[k] += episode_return;
+        self.progress.episode_return = 0.0;
+        self.progress.episodes += 1;
+        self.progress.episode_in_generation += 1;
+        if self.progress.episode_in_generation == self.cfg.population * self.cfg.rollouts {
+            self.finish_generation()?;
+        }
+        Ok(())
     }
 
     fn finish_generation(&mut self) -> anyhow::Result<()> {
@@ -232,6 +251,71 @@ impl WorldModelsAgent {
 
     fn wall_time(&self) -> f64 {
         self.wall_offset + self.started.elapsed().as_secs_f64()
+    }
+}
+
+/// The controller's action for `z` and the recurrent state, which then advances by one step.
+fn act_with(
+    controller: &Controller,
+    rnn: &MdnRnn<f32>,
+    theta: &[f64],
+    z: &[f32],
+    state: &mut LstmState<f32>,
+) -> Action {
+    let mut x = Vec::with_capacity(z.len() + state.h.len());
+    x.extend_from_slice(z);
+    x.extend_from_slice(&state.h);
+    let action = controller.act(theta, &x);
+    let encoded = Controller::encode_action(&action, rnn.action_dim);
+    rnn.step(z, &encoded, state);
+    action
+}
+
+/// The outcome keys of a [`CandidatePlayer`]: the episode's return and its decisions.
+const OUTCOME_RETURN: &str = "return";
+const OUTCOME_STEPS: &str = "env_steps";
+
+/// One training episode of one candidate, played away from the agent: the candidate's
+/// parameters, the MDN-RNN (shared) and a recurrent state of its own.
+pub struct CandidatePlayer {
+    controller: Controller,
+    rnn: Arc<MdnRnn<f32>>,
+    theta: Vec<f64>,
+    state: LstmState<f32>,
+    episode_return: f64,
+    steps: u64,
+}
+
+impl EpisodePlayer for CandidatePlayer {
+    fn begin(&mut self, _obs: &Obs) -> rlrt_core::Result<()> {
+        self.state = LstmState::zeros(self.rnn.hidden());
+        self.episode_return = 0.0;
+        self.steps = 0;
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &Obs) -> rlrt_core::Result<Action> {
+        let z = latent(obs)?;
+        Ok(act_with(
+            &self.controller,
+            &self.rnn,
+            &self.theta,
+            z,
+            &mut self.state,
+        ))
+    }
+
+    fn observe(&mut self, t: &Transition<'_>) -> rlrt_core::Result<()> {
+        self.episode_return += t.reward;
+        self.steps += 1;
+        Ok(())
+    }
+
+    fn outcome(&self) -> rlrt_core::Result<Metrics> {
+        Ok(Metrics::from([
+            (OUTCOME_RETURN.to_string(), self.episode_return),
+            (OUTCOME_STEPS.to_string(), self.steps as f64),
+        ]))
     }
 }
 
@@ -283,16 +367,52 @@ impl Agent for WorldModelsAgent {
         self.progress.episode_return += t.reward;
         self.progress.env_steps += 1;
         if t.terminated || t.truncated {
-            let k = self.candidate();
-            self.progress.return_sums[k] += self.progress.episode_return;
-            self.progress.episode_return = 0.0;
-            self.progress.episodes += 1;
-            self.progress.episode_in_generation += 1;
-            if self.progress.episode_in_generation == self.cfg.population * self.cfg.rollouts {
-                self.finish_generation()?;
-            }
+            self.end_episode(self.progress.episode_return)?;
         }
         Ok(())
+    }
+
+    fn workers(&self) -> usize {
+        self.workers
+    }
+
+    fn players(&mut self, max: usize) -> rlrt_core::Result<Vec<Box<dyn EpisodePlayer>>> {
+        if self.workers <= 1 || max == 0 {
+            return Ok(Vec::new());
+        }
+        if self.population.is_empty() {
+            self.population = self.es.ask();
+        }
+        let first = self.progress.episode_in_generation;
+        let last = (self.cfg.population * self.cfg.rollouts).min(first.saturating_add(max));
+        Ok((first..last)
+            .map(|e| {
+                Box::new(CandidatePlayer {
+                    controller: self.controller,
+                    rnn: self.rnn.clone(),
+                    theta: self.population[e / self.cfg.rollouts].clone(),
+                    state: LstmState::zeros(0),
+                    episode_return: 0.0,
+                    steps: 0,
+                }) as Box<dyn EpisodePlayer>
+            })
+            .collect())
+    }
+
+    fn commit_played(&mut self, outcome: &Metrics) -> rlrt_core::Result<()> {
+        let (Some(&ret), Some(&steps)) = (outcome.get(OUTCOME_RETURN), outcome.get(OUTCOME_STEPS))
+        else {
+            anyhow::bail!("WorldModels: an episode outcome without `{OUTCOME_RETURN}` and `{OUTCOME_STEPS}`: {outcome:?}");
+        };
+        ensure!(
+            !self.population.is_empty(),
+            "WorldModels: an episode committed before its generation's candidates were handed out"
+        );
+        // What `begin_episode` and the episode's transitions would have left.
+        self.state = LstmState::zeros(self.rnn.hidden());
+        self.greedy_state = LstmState::zeros(self.rnn.hidden());
+        self.progress.env_steps += steps as u64;
+        self.end_episode(ret)
     }
 
     fn learn(&mut self) -> rlrt_core::Result<Option<Metrics>> {

@@ -175,6 +175,12 @@ pub struct WorldModelsConfig {
     /// memory and time per sample instead of `O(n²)`, for a controller of thousands of
     /// parameters).
     pub covariance: Covariance,
+    /// Worker threads that play a generation's episodes concurrently, each with its own env and
+    /// a copy of the controller; the results are the same for every count (episode `i` is reset
+    /// with the seed of index `i` and played by candidate `i / rollouts` of its generation).
+    /// Default `None`: the run's threads (`RLRT_THREADS`, else one per core). A stage with a
+    /// shaper plays one episode at a time.
+    pub workers: Option<usize>,
 }
 
 /// The covariance CMA-ES adapts.
@@ -196,6 +202,7 @@ impl Default for WorldModelsConfig {
             rollouts: 4,
             sigma0: 0.1,
             covariance: Covariance::Full,
+            workers: None,
         }
     }
 }
@@ -217,6 +224,9 @@ impl Validate for WorldModelsConfig {
         }
         if !(self.sigma0.is_finite() && self.sigma0 > 0.0) {
             return Err(format!("sigma0 must be positive, got {}", self.sigma0));
+        }
+        if self.workers == Some(0) {
+            return Err("workers must be at least 1 (1 plays one episode at a time); leave it out for one worker per thread of the run (RLRT_THREADS)".into());
         }
         if self.rnn.is_empty() {
             return Err("rnn must name the Fit stage of the MDN-RNN".into());
