@@ -87,14 +87,19 @@ pub(super) fn train(
     }
     at.wall_time_s = elapsed();
     checkpoint::save(dir, agent.as_ref(), &at)?;
-    Ok(StageStatus {
-        stage: t.name.clone(),
-        completed: stopped != Stop::Interrupted,
+    Ok(status(&t.name, &stopped, &at))
+}
+
+/// The `status.json` of Train stage `stage`, stopped by `stopped` at `at`.
+fn status(stage: &str, stopped: &Stop, at: &Progressed) -> StageStatus {
+    StageStatus {
+        stage: stage.to_string(),
+        completed: *stopped != Stop::Interrupted,
         stopped: stopped.to_string(),
         episodes: at.episodes,
         env_steps: at.env_steps,
         wall_time_s: at.wall_time_s,
-    })
+    }
 }
 
 /// The next training episode (number `at.episodes`): the one a worker of `pool` played,
