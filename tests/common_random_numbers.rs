@@ -159,7 +159,8 @@ fn a_shared_stage_may_read_only_shared_stages() {
     assert!(o.status.success(), "{:?}", text(&o));
 }
 
-/// The `--set`s that shrink `scenarios/omega-study.ron` to a smoke run.
+/// The `--set`s that shrink `scenarios/omega-study.ron` (and its no-termination twin) to a
+/// smoke run.
 const OMEGA_STUDY_SMOKE: [&str; 12] = [
     "repetitions=2",
     "env.max_episode_steps=120",
@@ -177,11 +178,22 @@ const OMEGA_STUDY_SMOKE: [&str; 12] = [
 
 #[test]
 fn the_omega_study_at_smoke_size_shares_one_abstraction_and_the_streams_of_each_seed() {
+    omega_study_at_smoke_size("scenarios/omega-study.ron");
+}
+
+#[test]
+fn the_omega_study_on_the_no_termination_variant_runs_at_smoke_size_too() {
+    omega_study_at_smoke_size("scenarios/omega-study-notermination.ron");
+}
+
+/// Runs the ω study `scenario` at smoke size, swept over ω = 0 and 0.25, and checks that every
+/// seed and point share one abstraction and each seed's streams.
+fn omega_study_at_smoke_size(scenario: &str) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut args = vec![
         "run".to_string(),
-        "scenarios/omega-study.ron".into(),
+        scenario.into(),
         "--out".into(),
         out.to_str().unwrap().into(),
         "--sweep".into(),
