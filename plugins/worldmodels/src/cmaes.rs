@@ -291,7 +291,7 @@ impl CmaEs {
         }
 
         // Step-size path: ps = (1 − cs) ps + √(cs (2 − cs) μeff) · C^{-1/2} y_w.
-        let (cs, cc, c1, cmu) = (self.p.cs, self.p.cc, self.p.c1, self.p.cmu);
+        let (cs, c1, cmu) = (self.p.cs, self.p.c1, self.p.cmu);
         let inv_sqrt_c_yw = self.inv_sqrt_c_times(&yw);
         let ks = (cs * (2.0 - cs) * self.p.mu_eff).sqrt();
         for (p, v) in self.ps.iter_mut().zip(&inv_sqrt_c_yw) {
@@ -303,34 +303,7 @@ impl CmaEs {
             < 1.4 + 2.0 / (n as f64 + 1.0);
         let hsig = if hsig { 1.0 } else { 0.0 };
 
-        // Covariance path and matrix.
-        let kc = (cc * (2.0 - cc) * self.p.mu_eff).sqrt();
-        for (p, y) in self.pc.iter_mut().zip(&yw) {
-            *p = (1.0 - cc) * *p + hsig * kc * y;
-        }
-        let keep = 1.0 - c1 - cmu + (1.0 - hsig) * c1 * cc * (2.0 - cc);
-        if self.p.separable {
-            for i in 0..n {
-                let rank_mu: f64 = order[..mu]
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &idx)| w[k] * self.asked[idx][i] * self.asked[idx][i])
-                    .sum();
-                self.c[i] = keep * self.c[i] + c1 * self.pc[i] * self.pc[i] + cmu * rank_mu;
-            }
-        }
-        for i in (0..n).filter(|_| !self.p.separable) {
-            for j in 0..=i {
-                let mut rank_mu = 0.0;
-                for (k, &idx) in order[..mu].iter().enumerate() {
-                    let y = &self.asked[idx];
-                    rank_mu += w[k] * y[i] * y[j];
-                }
-                let v = keep * self.c[i * n + j] + c1 * self.pc[i] * self.pc[j] + cmu * rank_mu;
-                self.c[i * n + j] = v;
-                self.c[j * n + i] = v;
-            }
-        }
+        self.update_covariance(&order, &yw, hsig);
 
         // Step size.
         self.sigma *= ((cs / self.p.damps) * (ps_norm / self.p.chi_n - 1.0)).exp();
@@ -361,6 +334,43 @@ impl CmaEs {
             mean,
             sigma: self.sigma,
         })
+    }
+
+    /// The covariance path, `pc = (1 − cc) pc + hsig · √(cc (2 − cc) μeff) · y_w`, and the
+    /// covariance: its rank-one update from `pc` and rank-μ update from the best `μ` steps of the
+    /// last [`CmaEs::ask`] (`order`: the candidates from best to worst); only the diagonal when
+    /// separable.
+    fn update_covariance(&mut self, order: &[usize], yw: &[f64], hsig: f64) {
+        let (n, mu) = (self.p.n, self.p.mu);
+        let (cc, c1, cmu) = (self.p.cc, self.p.c1, self.p.cmu);
+        let w = &self.p.weights;
+        let kc = (cc * (2.0 - cc) * self.p.mu_eff).sqrt();
+        for (p, y) in self.pc.iter_mut().zip(yw) {
+            *p = (1.0 - cc) * *p + hsig * kc * y;
+        }
+        let keep = 1.0 - c1 - cmu + (1.0 - hsig) * c1 * cc * (2.0 - cc);
+        if self.p.separable {
+            for i in 0..n {
+                let rank_mu: f64 = order[..mu]
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &idx)| w[k] * self.asked[idx][i] * self.asked[idx][i])
+                    .sum();
+                self.c[i] = keep * self.c[i] + c1 * self.pc[i] * self.pc[i] + cmu * rank_mu;
+            }
+        }
+        for i in (0..n).filter(|_| !self.p.separable) {
+            for j in 0..=i {
+                let mut rank_mu = 0.0;
+                for (k, &idx) in order[..mu].iter().enumerate() {
+                    let y = &self.asked[idx];
+                    rank_mu += w[k] * y[i] * y[j];
+                }
+                let v = keep * self.c[i * n + j] + c1 * self.pc[i] * self.pc[j] + cmu * rank_mu;
+                self.c[i * n + j] = v;
+                self.c[j * n + i] = v;
+            }
+        }
     }
 
     /// `C^{-1/2} v = B D⁻¹ Bᵀ v`.
