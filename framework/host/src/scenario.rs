@@ -243,6 +243,20 @@ pub struct CollectStage {
     /// episode ended after it (sequence models such as World Models' MDN-RNN need it).
     #[serde(default)]
     pub sequences: bool,
+    /// Worker threads that record episodes concurrently, each with its own env. Episode `i` is
+    /// reset with the seed of index `i` and draws its actions from a stream of its own, and the
+    /// episodes are written in index order, so the dataset is the same for every count.
+    /// Default `1`: one episode at a time, in the runner's thread.
+    #[serde(default = "one_worker", skip_serializing_if = "is_one_worker")]
+    pub workers: usize,
+}
+
+fn one_worker() -> usize {
+    1
+}
+
+fn is_one_worker(n: &usize) -> bool {
+    *n == 1
 }
 
 fn random_policy() -> CollectPolicy {

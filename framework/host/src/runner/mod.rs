@@ -11,7 +11,8 @@
 //!
 //! An agent whose episodes are independent (World Models' population) may have them played on
 //! worker threads with an env each; the stage loop still commits them one at a time, in episode
-//! order (see `workers.rs`).
+//! order (see `pool.rs`, and `workers.rs` for training episodes). A `Collect` stage with
+//! `workers` above 1 records its episodes the same way.
 
 mod artifacts;
 mod budget;
@@ -21,6 +22,7 @@ pub mod episodes;
 mod evaluate;
 mod fit;
 mod pipeline;
+mod pool;
 pub mod tensorboard;
 mod train;
 mod workers;

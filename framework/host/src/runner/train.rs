@@ -6,7 +6,7 @@ use super::episodes::{EpisodeRecord, EpisodeTable, RecentReturns};
 use super::evaluate::Evaluation;
 use super::pipeline::{build_agent, build_shaper, Pipeline};
 use super::tensorboard::Board;
-use super::workers::Pool;
+use super::workers::{self, Workers};
 use super::{RunOptions, StageStatus};
 use crate::scenario::{Scenario, TrainStage};
 use crate::seed;
@@ -107,7 +107,7 @@ fn status(stage: &str, stopped: &Stop, at: &Progressed) -> StageStatus {
 /// shorter is played again here, cut where the budget cuts it, and the episodes handed out after
 /// it are dropped.
 fn next_episode(
-    mut pool: Option<&mut Pool>,
+    mut pool: Option<&mut Workers>,
     pipeline: &mut Pipeline,
     agent: &mut dyn Agent,
     shaper: Option<&mut (dyn Shaper + '_)>,
@@ -172,7 +172,7 @@ fn start_workers(
     ctx: &BuildContext<'_>,
     agent: &dyn Agent,
     shaped: bool,
-) -> Result<Option<Pool>> {
+) -> Result<Option<Workers>> {
     let workers = agent.workers();
     if workers <= 1 {
         return Ok(None);
@@ -190,7 +190,7 @@ fn start_workers(
         .collect::<Result<Vec<_>>>()
         .with_context(|| format!("stage `{}`: building the envs of {workers} workers", t.name))?;
     tracing::info!(stage = %t.name, workers, "training episodes played on worker threads");
-    Pool::start(pipelines).map(Some)
+    workers::start(pipelines).map(Some)
 }
 
 /// What plays a training episode: the agent itself, or one of its [`EpisodePlayer`]s.

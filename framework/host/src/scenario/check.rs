@@ -238,12 +238,17 @@ impl<'a> StageCheck<'a> {
         Ok(())
     }
 
-    /// A `Collect` stage records at least one step, and a `Sticky` policy holds actions for
-    /// at least one step on average.
+    /// A `Collect` stage records at least one step on at least one worker, and a `Sticky`
+    /// policy holds actions for at least one step on average.
     fn check_collect(&self, c: &CollectStage) -> Result<(), Problem> {
         let name = self.name();
         if c.steps == 0 {
             return self.fail(format!("stage `{name}`: `steps` must be at least 1"));
+        }
+        if c.workers == 0 {
+            return self.fail(format!(
+                "stage `{name}`: `workers` must be at least 1 (1 records one episode at a time)"
+            ));
         }
         if let CollectPolicy::Sticky { mean_hold } = c.policy {
             if !(mean_hold.is_finite() && mean_hold >= 1.0) {
