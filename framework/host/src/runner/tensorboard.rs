@@ -7,7 +7,7 @@
 //! appended since its last call into events, so the event file holds what the tables hold.
 //!
 //! A resumed stage starts a new file (`events.out.tfevents.<n>.rlrt`, `n` counting the stage's
-//! starts) and removes the earlier ones: the runner has cut the tables back to the checkpoint,
+//! starts) and removes the earlier ones it wrote: the runner has cut the tables back to the checkpoint,
 //! and the new file is written from the cut tables, then carries a `SessionLog` START event one
 //! decision after the checkpoint, which tells a TensorBoard that already read the old file to
 //! drop the points after it. TensorBoard then draws one line, without the lost episodes.
@@ -73,7 +73,8 @@ pub(super) struct Board {
 
 impl Board {
     /// Starts the event file of the stage in `dir` (at `at`: a fresh start or a checkpoint),
-    /// removes the stage's earlier event files, and writes the events of the rows the tables
+    /// removes the stage's earlier event files (those it named; any other `tfevents` file is
+    /// kept, with a warning), and writes the events of the rows the tables
     /// already hold.
     pub fn open(dir: &Path, at: &Progressed) -> Result<Board> {
         let earlier = event_files(dir)?;
@@ -96,8 +97,16 @@ impl Board {
             recent: VecDeque::new(),
         };
         board.write(&event(now, 0, Payload::FileVersion))?;
-        for (_, old) in earlier {
-            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+        for (number, old) in earlier {
+            if number.is_some() {
+                std::fs::remove_file(&old)
+                    .with_context(|| format!("removing {}", old.display()))?;
+            } else {
+                tracing::warn!(
+                    file = %old.display(),
+                    "an event file rlrt did not write: kept, and TensorBoard draws its points beside the stage's"
+                );
+            }
         }
         board.sync()?;
         if at.env_steps > 0 {
@@ -326,6 +335,31 @@ mod tests {
         // ((crc >> 15) | (crc << 17)) + 0xa282ead8 = 0x2507c60d + 0xa282ead8, by hand.
         assert_eq!(crc32c::crc32c(b"123456789"), 0xe306_9283);
         assert_eq!(masked_crc(b"123456789"), 0xc78a_b0e5);
+    }
+
+    #[test]
+    fn a_new_start_replaces_the_stages_event_files_and_keeps_foreign_ones() {
+        let dir = tempfile::tempdir().unwrap();
+        let own = dir.path().join(format!("{EVENT_FILE_PREFIX}000000.rlrt"));
+        let foreign = dir
+            .path()
+            .join(format!("{EVENT_FILE_PREFIX}1766369000.myhost"));
+        std::fs::write(&own, b"").unwrap();
+        std::fs::write(&foreign, b"a user's own events").unwrap();
+        Board::open(dir.path(), &Progressed::default()).unwrap();
+        let mut names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                format!("{EVENT_FILE_PREFIX}000001.rlrt"),
+                format!("{EVENT_FILE_PREFIX}1766369000.myhost")
+            ]
+        );
+        assert_eq!(std::fs::read(&foreign).unwrap(), b"a user's own events");
     }
 
     #[test]
