@@ -250,7 +250,11 @@ impl TableTail {
                         .parse()
                         .with_context(|| format!("{}: env_steps `{text}`", self.path.display()))?
                 }
-                "wall_time_s" => row.wall_time_s = text.parse().unwrap_or(0.0),
+                "wall_time_s" => {
+                    row.wall_time_s = text
+                        .parse()
+                        .with_context(|| format!("{}: wall_time_s `{text}`", self.path.display()))?
+                }
                 _ => {
                     if let (Some(tag), Ok(value)) = ((self.tag)(column), text.parse::<f64>()) {
                         row.scalars.push((tag, value));
