@@ -35,8 +35,27 @@ struct Plan {
     act: ActPlan,
 }
 
+/// Held for every call into a Gymnasium env (make, reset, step, render, close), so that one
+/// process runs one such call at a time, whichever thread makes it. The GIL alone does not give
+/// that: Python switches threads inside a call, and native code may let go of the GIL, so two
+/// envs stepped from two threads interleave. That is not safe for every env: two CarRacing-v3
+/// instances stepped from two Python threads of one interpreter give different observations
+/// for the same seed and actions (the car's position is equal, the rendered frame is not), and
+/// the same check with each step under one lock gives equal ones. Taken before the GIL, never
+/// while holding it, so the two cannot deadlock.
+static ENV_CALLS: Mutex<()> = Mutex::new(());
+
+/// Runs `f` with the GIL, one env call of the process at a time (see [`ENV_CALLS`]).
+fn exclusive<T>(f: impl for<'py> FnOnce(Python<'py>) -> T) -> T {
+    let _one_at_a_time = ENV_CALLS.lock().unwrap_or_else(|p| p.into_inner());
+    Python::attach(f)
+}
+
 /// Plans of configs already checked (`rlrt run` parses a scenario more than once).
-static CHECKED: Mutex<Option<HashMap<(String, String), Result<Plan, String>>>> = Mutex::new(None);
+static CHECKED: Mutex<Option<Checked>> = Mutex::new(None);
+
+/// The outcome of [`check`] by (id, kwargs as JSON).
+type Checked = HashMap<(String, String), Result<Plan, String>>;
 
 /// Makes the env once and translates its spaces, so that a missing Python, package or id, bad
 /// kwargs and unsupported spaces are reported by `rlrt check`.
@@ -52,7 +71,7 @@ fn check(id: &str, kwargs_json: &str) -> Result<Plan, String> {
     }
     // The interpreter is started (and given the user's sys.path) before anything attaches to it.
     let result = python::bridge().and_then(|_| {
-        Python::attach(|py| -> Result<Plan, String> {
+        exclusive(|py| -> Result<Plan, String> {
             let (env, plan) = make(py, id, kwargs_json)?;
             let _ = env.call_method0("close");
             Ok(plan)
@@ -148,7 +167,7 @@ impl GymnasiumEnv {
     pub fn new(config: &GymnasiumConfig, seed: u64) -> Result<GymnasiumEnv, String> {
         let kwargs_json = config.kwargs_json();
         python::bridge()?;
-        Python::attach(|py| -> Result<GymnasiumEnv, String> {
+        exclusive(|py| -> Result<GymnasiumEnv, String> {
             let (env, Plan { obs, act }) = make(py, &config.id, &kwargs_json)?;
             let bridge = python::bridge()?
                 .bind(py)
@@ -237,7 +256,7 @@ impl Env for GymnasiumEnv {
         // Unseeded, Gymnasium would seed the first episode from the OS; rlrt's runs are seeded.
         let seed = seed.or((!self.seeded).then_some(self.seed));
         self.seeded = true;
-        Python::attach(|py| -> rlrt_core::Result<(Obs, Info)> {
+        exclusive(|py| -> rlrt_core::Result<(Obs, Info)> {
             let out = self
                 .bridge
                 .bind(py)
@@ -251,7 +270,7 @@ impl Env for GymnasiumEnv {
     }
 
     fn step(&mut self, action: &Action) -> rlrt_core::Result<Step> {
-        Python::attach(|py| -> rlrt_core::Result<Step> {
+        exclusive(|py| -> rlrt_core::Result<Step> {
             let bridge = self.bridge.bind(py);
             let out = match (action, &self.act.space) {
                 (Action::Discrete(i), Space::Discrete(n)) => {
@@ -292,7 +311,7 @@ impl Env for GymnasiumEnv {
     }
 
     fn render(&mut self) -> rlrt_core::Result<Option<Obs>> {
-        Python::attach(|py| -> rlrt_core::Result<Option<Obs>> {
+        exclusive(|py| -> rlrt_core::Result<Option<Obs>> {
             let out = self
                 .bridge
                 .bind(py)
@@ -318,7 +337,7 @@ impl Env for GymnasiumEnv {
 
 impl Drop for GymnasiumEnv {
     fn drop(&mut self) {
-        Python::attach(|py| {
+        exclusive(|py| {
             let _ = self.bridge.bind(py).call_method0("close");
         });
     }

@@ -254,6 +254,35 @@ fn carracing_v3_gives_byte_images_and_seeded_tracks() {
     assert_eq!((b.low, b.high), (vec![-1.0, 0.0, 0.0], vec![1.0, 1.0, 1.0]));
 }
 
+/// Two CarRacing-v3 envs stepped from two threads at once give the frames each gives alone: the
+/// plugin runs one env call of the process at a time (Python threads stepping two CarRacing
+/// instances of one interpreter render different frames for the same seed and actions).
+#[test]
+fn two_envs_stepped_from_two_threads_give_the_frames_of_one() {
+    if !gymnasium_available() {
+        return;
+    }
+    let spec = r#"Gymnasium(id: "CarRacing-v3", kwargs: {"continuous": false})"#;
+    let play = |seed: u64| {
+        let mut env = build(spec, seed);
+        env.reset(Some(seed)).unwrap();
+        (0..40)
+            .map(|t| env.step(&Action::Discrete(1 + t % 4)).unwrap().obs)
+            .collect::<Vec<_>>()
+    };
+    let alone = play(11);
+    let together = std::thread::scope(|s| {
+        let other = s.spawn(|| play(12));
+        let mine = play(11);
+        other.join().unwrap();
+        mine
+    });
+    assert!(
+        alone == together,
+        "frames differ when another env steps at the same time"
+    );
+}
+
 /// A wrong id, a bad keyword and an unsupported space are scenario errors with a way out.
 #[test]
 fn wrong_configs_are_errors_that_say_what_to_do() {
