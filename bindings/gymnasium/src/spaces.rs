@@ -78,15 +78,20 @@ const UNSUPPORTED: &str = "rlrt envs observe a Box (images, vectors) or a Discre
     `gymnasium.wrappers.FlattenObservation`), register the wrapped env with `gymnasium.register`, \
     and name it as `id: \"your_module:YourEnv-v0\"`";
 
+/// The number of values of a `Discrete(n)` space, or `empty()` when it has none.
+fn discrete_size(n: i64, empty: impl FnOnce() -> String) -> Result<usize, String> {
+    usize::try_from(n)
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(empty)
+}
+
 /// The rlrt observation space of a described Gymnasium space.
 pub fn observation(d: &Described) -> Result<ObsPlan, String> {
     let (kind, dtype, shape, low, high, n, start, text) = d;
     match kind.as_str() {
         "discrete" => {
-            let size = usize::try_from(*n)
-                .ok()
-                .filter(|&n| n >= 1)
-                .ok_or_else(|| format!("observation space {text} has no values"))?;
+            let size = discrete_size(*n, || format!("observation space {text} has no values"))?;
             Ok(ObsPlan {
                 space: Space::Box {
                     dtype: DType::F32,
@@ -130,10 +135,7 @@ pub fn action(d: &Described) -> Result<ActPlan, String> {
     let (kind, dtype, shape, low, high, n, start, text) = d;
     match kind.as_str() {
         "discrete" => {
-            let size = usize::try_from(*n)
-                .ok()
-                .filter(|&n| n >= 1)
-                .ok_or_else(|| format!("action space {text} has no actions"))?;
+            let size = discrete_size(*n, || format!("action space {text} has no actions"))?;
             Ok(ActPlan {
                 space: Space::Discrete(size),
                 kind: "discrete",

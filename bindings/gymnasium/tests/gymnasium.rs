@@ -337,30 +337,33 @@ fn csv_rows(path: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-/// CarRacing-v3 (discrete actions) trains with DQN end to end at a tiny size, on the quick DQN
-/// scenario's view (ActionRepeat, Grayscale, FrameStack).
+/// `scenarios/dqn-quick.ron` with its env replaced by `Gymnasium(id: "CarRacing-v3", kwargs:
+/// {"continuous": false})` runs end to end — collect, VAE, DQN on the quick scenario's view
+/// (ActionRepeat, Grayscale, FrameStack) — with every stage cut to a tiny size.
 #[test]
-fn carracing_v3_trains_in_a_dqn_scenario() {
+fn carracing_v3_trains_in_the_dqn_quick_scenario() {
     if !gymnasium_available() {
         return;
     }
-    let (_dir, out) = run_scenario(
-        r#"Scenario(
-    plugins: ["gymnasium", "dqn"],
-    seed: 0,
-    env: Gymnasium(id: "CarRacing-v3", kwargs: {"continuous": false, "max_episode_steps": 90}),
-    stages: [
-        Train(
-            name: "ground",
-            view: [ActionRepeat(3), Grayscale(), FrameStack(4)],
-            agent: Dqn(batch_size: 8, warmup_steps: 20, replay_capacity: 1000, epsilon_decay_steps: 40),
-            budget: Episodes(2),
-        ),
-    ],
-)"#,
-    );
+    let quick = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/dqn-quick.ron");
+    let text = std::fs::read_to_string(&quick).unwrap();
+    let sets = [
+        r#"plugins=["gymnasium", "vae", "dqn", "lpsa"]"#,
+        r#"env=Gymnasium(id: "CarRacing-v3", kwargs: {"continuous": false})"#,
+        "stages.frames.steps=300",
+        "stages.vae.model.batches=3",
+        "stages.vae.model.batch=16",
+        "stages.ground.budget=Steps(120)",
+        "stages.ground.agent.warmup_steps=40",
+        "stages.ground.agent.replay_capacity=1000",
+    ]
+    .map(String::from);
+    let text = rlrt_host::overrides::apply(&text, &sets).unwrap_or_else(|e| panic!("{e:#}"));
+    let (_dir, out) = run_scenario(&text);
     let rows = csv_rows(&out.join("ground/episodes.csv"));
-    assert_eq!(rows.len(), 2, "{rows:?}");
+    assert!(!rows.is_empty(), "no episode row");
+    let status = std::fs::read_to_string(out.join("ground/status.json")).unwrap();
+    assert!(status.contains("\"env_steps\": 120"), "{status}");
     assert!(out.join("ground/checkpoint/agent").exists());
 }
 
