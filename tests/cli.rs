@@ -62,6 +62,17 @@ fn good_scenario_runs_and_writes_the_run_directory() {
         serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
     assert_eq!(meta["seed"], 5);
     assert_eq!(meta["plugins"].as_array().unwrap().len(), 2);
+    // The binaries are named by the BLAKE3 of their files.
+    let digest = |path: &str| {
+        blake3::hash(&std::fs::read(path).unwrap())
+            .to_hex()
+            .to_string()
+    };
+    let exe = meta["executable"].as_str().unwrap();
+    assert_eq!(meta["executable_blake3"], digest(exe), "{meta}");
+    for p in meta["plugins"].as_array().unwrap() {
+        assert_eq!(p["blake3"], digest(p["file"].as_str().unwrap()), "{p}");
+    }
     assert!(out.join("train/checkpoint/agent/random.json").exists());
     let status: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("train/status.json")).unwrap()).unwrap();

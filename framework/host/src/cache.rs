@@ -71,7 +71,7 @@ pub struct Cache {
 }
 
 /// The BLAKE3 hash of a file's content, in hex.
-fn file_digest(path: &Path) -> Result<String> {
+pub(crate) fn file_digest(path: &Path) -> Result<String> {
     let mut file = std::fs::File::open(path)
         .with_context(|| format!("reading {} for the cache key", path.display()))?;
     let mut hasher = blake3::Hasher::new();

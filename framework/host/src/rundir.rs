@@ -67,8 +67,12 @@ fn cpu_model() -> Option<String> {
         .map(|(_, v)| v.trim().to_string())
 }
 
-/// The run's provenance, written to `meta.json`.
+/// The run's provenance, written to `meta.json`. `git_commit` is the `HEAD` of the git checkout
+/// that holds the scenario file (what the scenario is), which need not be the commit the
+/// binaries were built from; those are named by the BLAKE3 of their files (`executable_blake3`,
+/// each plugin's `blake3`), the hashes the artifact cache keys on.
 pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> serde_json::Value {
+    let exe = std::env::current_exe().ok();
     let commit = std::process::Command::new("git")
         .args(["rev-parse", "HEAD"])
         .current_dir(
@@ -89,7 +93,10 @@ pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> s
         "scenario_file": scenario_file.display().to_string(),
         "plugins": plugins.iter().map(|p| serde_json::json!({
             "name": p.name, "package": p.package, "version": p.version, "file": p.file.display().to_string(),
+            "blake3": crate::cache::file_digest(&p.file).ok(),
         })).collect::<Vec<_>>(),
+        "executable": exe.as_ref().map(|e| e.display().to_string()),
+        "executable_blake3": exe.as_deref().and_then(|e| crate::cache::file_digest(e).ok()),
         "git_commit": commit,
         "host": gethostname::gethostname().to_string_lossy(),
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
