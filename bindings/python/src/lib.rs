@@ -9,7 +9,7 @@
 //!   env's buffer (no copy), and the GIL is released while Rust steps;
 //! - [`vector::PyVecEnv`] (`_rlrt.VecEnv`): n envs stepped on a pool of Rust threads, each
 //!   writing its observation straight into one batch buffer that becomes one NumPy array, with
-//!   Gymnasium 1.x's next-step autoreset.
+//!   Gymnasium 1.x's next-step or same-step autoreset.
 //!
 //! Errors (a bad component string, a bad action, an env's own error) are raised as
 //! `rlrt.RlrtError`, a `ValueError`, carrying rlrt's message.

@@ -2,9 +2,16 @@
 //!
 //! Every step allocates one batch buffer `[n, *obs_shape]`; each env copies its observation into
 //! its own row from the thread that stepped it, and the buffer becomes the NumPy array Python
-//! gets (no further copy). Autoreset follows Gymnasium 1.x's default, next-step mode: an env
-//! whose episode ended on the previous step is reset by this step instead of stepped (its action
-//! is ignored; reward 0, not terminated, not truncated, the reset's observation and info).
+//! gets (no further copy). Autoreset follows one of Gymnasium 1.x's two modes ([`Autoreset`]):
+//!
+//! - next-step (the default): an env whose episode ended on the previous step is reset by this
+//!   step instead of stepped (its action is ignored; reward 0, not terminated, not truncated, the
+//!   reset's observation and info);
+//! - same-step: an env whose episode ends on this step is reset by it, on its own thread; the
+//!   step's reward and flags stand, its row holds the reset's observation, the top-level infos are
+//!   the reset's, and the episode's last observation and info go to `infos["final_obs"]` (an
+//!   object array, `None` for envs that did not end) and `infos["final_info"]` (vector infos),
+//!   with the masks `_final_obs` and `_final_info` of the envs that ended.
 
 use crate::{convert, py_err, RlrtError};
 use numpy::{PyArray1, PyArrayMethods};
@@ -33,7 +40,30 @@ impl Elem for f32 {
     }
 }
 
-/// One env and whether its episode ended on the last step (so the next step resets it).
+/// When an env whose episode ended is reset: Gymnasium's `AutoresetMode`, less `DISABLED`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Autoreset {
+    /// By the next step (Gymnasium's `NEXT_STEP`, its default).
+    NextStep,
+    /// By the step that ended it (Gymnasium's `SAME_STEP`).
+    SameStep,
+}
+
+impl Autoreset {
+    /// The mode named by a Gymnasium `AutoresetMode` value (`"NextStep"` or `"SameStep"`).
+    fn parse(s: &str) -> PyResult<Self> {
+        match s {
+            "NextStep" => Ok(Autoreset::NextStep),
+            "SameStep" => Ok(Autoreset::SameStep),
+            _ => Err(RlrtError::new_err(format!(
+                "autoreset mode {s:?}: rlrt.vector has AutoresetMode.NEXT_STEP (\"NextStep\") \
+                 and AutoresetMode.SAME_STEP (\"SameStep\")"
+            ))),
+        }
+    }
+}
+
+/// One env and whether its episode ended on the last step (so a next-step autoreset resets it).
 struct Slot {
     env: Box<dyn Env>,
     autoreset: bool,
@@ -45,14 +75,16 @@ struct Outcome {
     terminated: bool,
     truncated: bool,
     info: Info,
+    /// The last observation and info of an episode that a same-step autoreset ended.
+    last: Option<(Obs, Info)>,
 }
 
 /// A call applied to every env.
 enum Op<'a> {
     /// Reset env i with `seeds[i]`.
     Reset(&'a [Option<u64>]),
-    /// Step env i with `actions[i]` (or reset it, when its episode ended on the last step).
-    Step(&'a [Action]),
+    /// Step env i with `actions[i]`, autoresetting in the given mode.
+    Step(&'a [Action], Autoreset),
 }
 
 /// Resets or steps `slot` (env number `i`) and writes its observation into `row`.
@@ -70,22 +102,31 @@ fn apply_one<T: Elem>(
             terminated: false,
             truncated: false,
             info,
+            last: None,
         };
         Ok((obs, outcome))
     };
     let (obs, outcome) = match op {
         Op::Reset(seeds) => reset(slot, seeds[i])?,
-        Op::Step(_) if slot.autoreset => reset(slot, None)?,
-        Op::Step(actions) => {
+        Op::Step(_, Autoreset::NextStep) if slot.autoreset => reset(slot, None)?,
+        Op::Step(actions, mode) => {
             let step = slot.env.step(&actions[i])?;
-            slot.autoreset = step.terminated || step.truncated;
+            let ended = step.terminated || step.truncated;
+            slot.autoreset = ended;
+            let (obs, info, last) = if ended && *mode == Autoreset::SameStep {
+                let (obs, reset) = reset(slot, None)?;
+                (obs, reset.info, Some((step.obs, step.info)))
+            } else {
+                (step.obs, step.info, None)
+            };
             let outcome = Outcome {
                 reward: step.reward,
                 terminated: step.terminated,
                 truncated: step.truncated,
-                info: step.info,
+                info,
+                last,
             };
-            (step.obs, outcome)
+            (obs, outcome)
         }
     };
     let src = T::of(&obs)
@@ -150,6 +191,7 @@ struct Inner {
 #[pyclass(name = "VecEnv", module = "rlrt._rlrt")]
 pub struct PyVecEnv {
     inner: Mutex<Inner>,
+    autoreset: Autoreset,
     observation_space: Space,
     action_space: Space,
     resolved: String,
@@ -203,22 +245,58 @@ impl PyVecEnv {
         let terminated = PyArray1::from_iter(py, done.iter().map(|o| o.terminated));
         let truncated = PyArray1::from_iter(py, done.iter().map(|o| o.truncated));
         let infos: Vec<&Info> = done.iter().map(|o| &o.info).collect();
+        let infos = convert::vector_info(py, &infos)?;
+        if done.iter().any(|o| o.last.is_some()) {
+            final_infos(py, &mut done, &infos)?;
+        }
         Ok((
             obs,
             rewards.into_any(),
             terminated.into_any(),
             truncated.into_any(),
-            convert::vector_info(py, &infos)?,
+            infos,
         ))
     }
 }
 
+/// Adds the last observations and infos of the episodes a same-step autoreset ended to `infos`,
+/// as Gymnasium's `SyncVectorEnv` does: `final_obs`, an object array of n entries (the
+/// observation, or `None` for an env that did not end); `final_info`, those envs' infos in the
+/// vector layout; and the masks `_final_obs`, `_final_info` of the envs that ended.
+fn final_infos(py: Python<'_>, done: &mut [Outcome], infos: &Bound<'_, PyDict>) -> PyResult<()> {
+    let n = done.len();
+    let mask: Vec<bool> = done.iter().map(|o| o.last.is_some()).collect();
+    let mut last_obs: Vec<Py<PyAny>> = Vec::with_capacity(n);
+    let mut last_infos: Vec<Info> = Vec::with_capacity(n);
+    for o in done.iter_mut() {
+        match o.last.take() {
+            Some((obs, info)) => {
+                last_obs.push(convert::obs(py, obs)?.unbind());
+                last_infos.push(info);
+            }
+            None => {
+                last_obs.push(py.None());
+                last_infos.push(Info::new());
+            }
+        }
+    }
+    let last_infos: Vec<&Info> = last_infos.iter().collect();
+    infos.set_item("final_obs", PyArray1::from_vec(py, last_obs))?;
+    infos.set_item("_final_obs", PyArray1::from_slice(py, &mask))?;
+    infos.set_item("final_info", convert::vector_info(py, &last_infos)?)?;
+    infos.set_item("_final_info", PyArray1::from_vec(py, mask))?;
+    Ok(())
+}
+
 #[pymethods]
 impl PyVecEnv {
-    /// `VecEnv(spec, n, threads=0, seed=0, wrappers=None, package_dirs=[])`: n envs, env i built
-    /// with seed `seed + i`, stepped on `threads` threads (0: one per core, at most n).
+    /// `VecEnv(spec, n, threads=0, seed=0, wrappers=None, package_dirs=[],
+    /// autoreset="NextStep")`: n envs, env i built with seed `seed + i`, stepped on `threads`
+    /// threads (0: one per core, at most n), autoreset in the mode a Gymnasium `AutoresetMode`
+    /// value names (`"NextStep"` or `"SameStep"`).
     #[new]
-    #[pyo3(signature = (spec, n, threads = 0, seed = 0, wrappers = None, package_dirs = Vec::new()))]
+    #[pyo3(signature = (spec, n, threads = 0, seed = 0, wrappers = None, package_dirs = Vec::new(), autoreset = "NextStep"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         spec: &str,
@@ -227,7 +305,9 @@ impl PyVecEnv {
         seed: u64,
         wrappers: Option<&str>,
         package_dirs: Vec<PathBuf>,
+        autoreset: &str,
     ) -> PyResult<Self> {
+        let autoreset = Autoreset::parse(autoreset)?;
         if n == 0 {
             return Err(RlrtError::new_err("n must be at least 1"));
         }
@@ -265,6 +345,7 @@ impl PyVecEnv {
             observation_space: first.observation_space(),
             action_space: first.action_space(),
             inner: Mutex::new(Inner { slots, pool }),
+            autoreset,
             resolved,
             threads,
             n,
@@ -306,10 +387,19 @@ impl PyVecEnv {
         self.run(py, Op::Reset(&seeds))
     }
 
-    /// Steps every env (next-step autoreset, see the module docs).
+    /// Steps every env, autoresetting in this VecEnv's mode (see the module docs).
     fn step<'py>(&self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<StepResult<'py>> {
         let n = self.n;
         let actions = convert::actions(actions, &self.action_space, n)?;
-        self.run(py, Op::Step(&actions))
+        self.run(py, Op::Step(&actions, self.autoreset))
+    }
+
+    /// The autoreset mode as a Gymnasium `AutoresetMode` value: `"NextStep"` or `"SameStep"`.
+    #[getter]
+    fn autoreset(&self) -> &'static str {
+        match self.autoreset {
+            Autoreset::NextStep => "NextStep",
+            Autoreset::SameStep => "SameStep",
+        }
     }
 }

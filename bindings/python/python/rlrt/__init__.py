@@ -11,6 +11,7 @@ and ``rlrt/CartPole-v1`` with Gymnasium.
 from __future__ import annotations
 
 import gymnasium as gym
+from gymnasium.vector import AutoresetMode
 
 from . import _rlrt
 from ._plugins import package_dirs
@@ -39,10 +40,14 @@ def vector(
     threads: int | None = None,
     seed: int | None = None,
     wrappers: str | None = None,
+    autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
 ) -> RlrtVectorEnv:
     """``n`` copies of ``env`` stepped on ``threads`` Rust threads as a
-    ``gymnasium.vector.VectorEnv``; see :class:`RlrtVectorEnv`."""
-    return RlrtVectorEnv(env, n, threads=threads, seed=seed, wrappers=wrappers)
+    ``gymnasium.vector.VectorEnv``, autoresetting in ``autoreset_mode`` (``NEXT_STEP`` or
+    ``SAME_STEP``); see :class:`RlrtVectorEnv`."""
+    return RlrtVectorEnv(
+        env, n, threads=threads, seed=seed, wrappers=wrappers, autoreset_mode=autoreset_mode
+    )
 
 
 def plugins() -> list[tuple[str, str, str]]:

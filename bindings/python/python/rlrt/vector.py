@@ -19,9 +19,17 @@ class RlrtVectorEnv(VectorEnv):
     (``None``: one per core, at most ``num_envs``) with the GIL released. Observations of all envs
     arrive in one array ``(num_envs, *obs_shape)`` that each env's thread wrote its row of.
 
-    Autoreset is Gymnasium 1.x's next-step mode: the step after an env's episode ended resets it
-    (its action is ignored, reward 0, both flags false). Env i is built with seed ``seed + i``;
-    ``reset(seed=s)`` resets env i with ``s + i`` (or with ``s[i]`` for a list).
+    ``autoreset_mode`` is one of Gymnasium 1.x's (``metadata["autoreset_mode"]`` says which):
+
+    - ``AutoresetMode.NEXT_STEP`` (the default): the step after an env's episode ended resets it
+      (its action is ignored, reward 0, both flags false);
+    - ``AutoresetMode.SAME_STEP``: the step that ends an episode resets the env; it returns that
+      step's reward and flags with the reset's observation and infos, and the episode's last
+      observation and info in ``infos["final_obs"]`` and ``infos["final_info"]`` (masks
+      ``_final_obs`` and ``_final_info``), as Gymnasium's ``SyncVectorEnv`` does.
+
+    ``AutoresetMode.DISABLED`` is not offered (it needs partial resets). Env i is built with seed
+    ``seed + i``; ``reset(seed=s)`` resets env i with ``s + i`` (or with ``s[i]`` for a list).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -33,10 +41,28 @@ class RlrtVectorEnv(VectorEnv):
         threads: int | None = None,
         seed: int | None = None,
         wrappers: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ):
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise _rlrt.RlrtError(
+                f"autoreset_mode={autoreset_mode!r}: rlrt.vector has AutoresetMode.NEXT_STEP "
+                "and AutoresetMode.SAME_STEP"
+            )
         self._vec = _rlrt.VecEnv(
-            env, num_envs, threads or 0, build_seed(seed), wrappers, package_dirs()
+            env,
+            num_envs,
+            threads or 0,
+            build_seed(seed),
+            wrappers,
+            package_dirs(),
+            mode.value,
         )
+        self.autoreset_mode: AutoresetMode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.env_string: str = self._vec.resolved
         self.threads: int = self._vec.threads
         self.num_envs = num_envs
