@@ -113,3 +113,46 @@ fn zero_workers_is_a_scenario_error() {
     let o = rlrt(&["check", path.to_str().unwrap()]);
     assert_user_error(&o, &["`workers` must be at least 1"]);
 }
+
+/// Ctrl-C during a two-worker Collect: the run exits with 3 (interrupted) within seconds, leaves
+/// no partial dataset, and records the stage as not completed (a resumed run collects it again).
+#[test]
+fn an_interrupted_collect_leaves_no_partial_dataset_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (_dir, path) = scenario_file(&collect_scenario(
+        "cartpole",
+        "CartPole()",
+        "",
+        400_000_000,
+        2,
+    ));
+    let out = tmp.path().join("run");
+    let args: Vec<String> = [
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec();
+    let mut child = spawn_rlrt(&args, &tmp.path().join("cache"));
+    let frames = out.join("frames/frames.rlds");
+    let started = std::time::Instant::now();
+    while std::fs::metadata(&frames).map_or(0, |m| m.len()) < 1 << 16 {
+        assert!(started.elapsed().as_secs() < 60, "no frames written");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let interrupted = std::time::Instant::now();
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(3), "an interrupted run exits with 3");
+    assert!(interrupted.elapsed().as_secs() < 10, "slow to stop");
+    assert!(!frames.exists() && !out.join("frames/steps.rlds").exists());
+    let status: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("frames/status.json")).unwrap()).unwrap();
+    assert_eq!(status["completed"], false);
+}

@@ -82,7 +82,8 @@ impl Recipe {
     }
 }
 
-/// Records `c.steps` frames into the stage's directory.
+/// Records `c.steps` frames into the stage's directory; interrupted (Ctrl-C), it removes what it
+/// wrote and returns an uncompleted status.
 pub(super) fn collect(
     scenario: &Scenario,
     c: &CollectStage,
@@ -116,7 +117,21 @@ pub(super) fn collect(
     let (mut episodes, mut steps) = (0u64, 0u64);
     while steps < c.steps {
         let Some(ep) = source.next(episodes, c.steps - steps, &interrupted)? else {
-            bail!("interrupted while collecting; the partial dataset was discarded, run again to collect it");
+            // A dataset is written whole or not at all: the stage runs again on resume.
+            drop((frames, sequences));
+            for file in ["frames.rlds", "steps.rlds"] {
+                let _ = std::fs::remove_file(dir.join(file));
+            }
+            return Ok(StageStatus {
+                stage: c.name.clone(),
+                completed: false,
+                stopped: format!(
+                    "interrupted after {steps} frames; the partial dataset was discarded, a resumed run collects it again"
+                ),
+                episodes,
+                env_steps: steps,
+                wall_time_s: started.elapsed().as_secs_f64(),
+            });
         };
         // Cut where this stage's budget ends (a worker's episode may run on past it).
         let take = ep
