@@ -578,7 +578,7 @@ fn bf16_record(
         (Ok(v), Some(Ok((t, _)))) => (
             Some(t),
             format!(
-                "reference: PyTorch {v} CPU, bf16 autocast + channels_last, same                          workload, run right after each round"
+                "reference: PyTorch {v} CPU, bf16 autocast + channels_last, same workload, run right after each round"
             ),
         ),
         (Ok(_), Some(Err(e))) => (None, format!("no reference: {e}")),
