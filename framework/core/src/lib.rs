@@ -26,6 +26,7 @@ pub mod plugin;
 pub mod registry;
 pub mod shaper;
 pub mod space;
+pub mod threads;
 pub mod wrappers;
 
 pub use abstraction::Abstraction;

@@ -246,17 +246,10 @@ pub struct CollectStage {
     /// Worker threads that record episodes concurrently, each with its own env. Episode `i` is
     /// reset with the seed of index `i` and draws its actions from a stream of its own, and the
     /// episodes are written in index order, so the dataset is the same for every count.
-    /// Default `1`: one episode at a time, in the runner's thread.
-    #[serde(default = "one_worker", skip_serializing_if = "is_one_worker")]
-    pub workers: usize,
-}
-
-fn one_worker() -> usize {
-    1
-}
-
-fn is_one_worker(n: &usize) -> bool {
-    *n == 1
+    /// Default `None`: the run's threads (`RLRT_THREADS`, else one per core); `1` records one
+    /// episode at a time in the runner's thread.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workers: Option<usize>,
 }
 
 fn random_policy() -> CollectPolicy {

@@ -14,18 +14,8 @@ use rayon::prelude::*;
 pub(crate) const ELEMENTWISE_CHUNK: usize = 1 << 16;
 
 /// The environment variable that sets the worker-thread count when [`set_num_threads`] was
-/// never called (a positive integer; default: the cores available to the process).
-pub const THREADS_ENV: &str = "RLRT_THREADS";
-
-/// Threads used when [`set_num_threads`] was never called: `RLRT_THREADS` when it holds a
-/// positive integer, else the cores available to the process.
-pub fn default_threads() -> usize {
-    std::env::var(THREADS_ENV)
-        .ok()
-        .and_then(|v| v.trim().parse::<usize>().ok())
-        .filter(|&n| n >= 1)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-}
+/// never called, and the count used then (see [`rlrt_core::threads`]).
+pub use rlrt_core::threads::{default_threads, THREADS_ENV};
 
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 

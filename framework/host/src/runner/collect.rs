@@ -178,8 +178,8 @@ enum Source {
 }
 
 impl Source {
-    /// The stage's source: `p` itself for one worker; else `c.workers` threads, the first with
-    /// `p`, the others with pipelines of their own.
+    /// The stage's source: `p` itself for one worker; else `c.workers` threads (default: the
+    /// run's), the first with `p`, the others with pipelines of their own.
     fn new(
         p: Pipeline,
         recipe: Recipe,
@@ -187,28 +187,28 @@ impl Source {
         c: &CollectStage,
         ctx: &BuildContext<'_>,
     ) -> Result<Source> {
-        if c.workers <= 1 {
+        let workers = c
+            .workers
+            .unwrap_or_else(rlrt_core::threads::default_threads);
+        if workers <= 1 {
             return Ok(Source::Here(p, recipe));
         }
         let mut pipelines = vec![p];
-        for _ in 1..c.workers {
+        for _ in 1..workers {
             let more =
                 Pipeline::build(scenario.env_of(&c.env), &c.view, ctx).with_context(|| {
-                    format!(
-                        "stage `{}`: building the envs of {} workers",
-                        c.name, c.workers
-                    )
+                    format!("stage `{}`: building the envs of {workers} workers", c.name)
                 })?;
             pipelines.push(more);
         }
-        tracing::info!(stage = %c.name, workers = c.workers, "episodes recorded on worker threads");
+        tracing::info!(stage = %c.name, workers, "episodes recorded on worker threads");
         let work =
             move |p: &mut Pipeline, (episode, cap): (u64, u64), cancelled: &dyn Fn() -> bool| {
                 recipe.record(p, episode, cap, cancelled)
             };
         Ok(Source::Workers {
             pool: Pool::start(pipelines, Arc::new(work))?,
-            ahead: 2 * c.workers as u64,
+            ahead: 2 * workers as u64,
         })
     }
 

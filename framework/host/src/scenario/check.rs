@@ -245,9 +245,9 @@ impl<'a> StageCheck<'a> {
         if c.steps == 0 {
             return self.fail(format!("stage `{name}`: `steps` must be at least 1"));
         }
-        if c.workers == 0 {
+        if c.workers == Some(0) {
             return self.fail(format!(
-                "stage `{name}`: `workers` must be at least 1 (1 records one episode at a time)"
+                "stage `{name}`: `workers` must be at least 1 (1 records one episode at a time); leave it out for one worker per thread of the run (RLRT_THREADS)"
             ));
         }
         if let CollectPolicy::Sticky { mean_hold } = c.policy {
