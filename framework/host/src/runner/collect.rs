@@ -207,7 +207,8 @@ impl Source {
                 recipe.record(p, episode, cap, cancelled)
             };
         Ok(Source::Workers {
-            pool: Pool::start(pipelines, Arc::new(work))?,
+            pool: Pool::start(pipelines, Arc::new(work))
+                .with_context(|| format!("stage `{}`", c.name))?,
             ahead: 2 * workers as u64,
         })
     }

@@ -58,6 +58,7 @@ impl<J: Send + 'static, R: Send + 'static> Pool<J, R> {
         let (outbox, done) = crossbeam_channel::unbounded::<Done<R>>();
         let cancel_below = Arc::new(AtomicU64::new(0));
         let mut threads = Vec::new();
+        let count = pipelines.len();
         for (i, mut pipeline) in pipelines.into_iter().enumerate() {
             let (inbox, outbox, cancel) = (inbox.clone(), outbox.clone(), cancel_below.clone());
             let work = work.clone();
@@ -88,7 +89,13 @@ impl<J: Send + 'static, R: Send + 'static> Pool<J, R> {
                         }
                     }
                 })
-                .context("starting an episode worker thread")?;
+                .with_context(|| {
+                    format!(
+                        "starting episode worker thread {} of {count}: the system refused it; \
+                         ask for fewer `workers`",
+                        i + 1
+                    )
+                })?;
             threads.push(thread);
         }
         Ok(Pool {

@@ -190,7 +190,9 @@ fn start_workers(
         .collect::<Result<Vec<_>>>()
         .with_context(|| format!("stage `{}`: building the envs of {workers} workers", t.name))?;
     tracing::info!(stage = %t.name, workers, "training episodes played on worker threads");
-    workers::start(pipelines).map(Some)
+    workers::start(pipelines)
+        .with_context(|| format!("stage `{}`", t.name))
+        .map(Some)
 }
 
 /// What plays a training episode: the agent itself, or one of its [`EpisodePlayer`]s.
