@@ -18,6 +18,7 @@ use crate::seed;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rlrt_core::{dataset, Action, BuildContext, Obs, Space};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Instant;
@@ -90,7 +91,6 @@ pub(super) fn collect(
     ctx: &BuildContext<'_>,
     opts: &RunOptions<'_>,
 ) -> Result<StageStatus> {
-    let (stage_seed, dir) = (ctx.seed, ctx.stage_dir);
     let p = Pipeline::build(scenario.env_of(&c.env), &c.view, ctx)?;
     let Some(n_actions) = p.env.action_space().discrete_n() else {
         bail!("stage `{}`: Collect needs a discrete action space", c.name)
@@ -98,40 +98,23 @@ pub(super) fn collect(
     let recipe = Recipe {
         policy: c.policy,
         n_actions,
-        stage_seed,
+        stage_seed: ctx.seed,
     };
     opts.events
         .stage_started(&c.name, "collect", Some(c.steps), "frames");
     let started = Instant::now();
-    let mut frames = dataset::Writer::create(&dir.join("frames.rlds"), &p.agent_space, c.steps)?;
-    let mut sequences = match c.sequences {
-        true => Some(dataset::Writer::create(
-            &dir.join("steps.rlds"),
-            &Space::vector(&[3]),
-            c.steps,
-        )?),
-        false => None,
-    };
+    let mut out = Datasets::create(ctx.stage_dir, &p.agent_space, c)?;
     let mut source = Source::new(p, recipe, scenario, c, ctx)?;
     let interrupted = || opts.stop.load(Ordering::SeqCst);
     let (mut episodes, mut steps) = (0u64, 0u64);
-    while steps < c.steps {
+    let stopped = loop {
+        if steps >= c.steps {
+            break format!("collected {steps} frames over {} episodes", episodes + 1);
+        }
         let Some(ep) = source.next(episodes, c.steps - steps, &interrupted)? else {
             // A dataset is written whole or not at all: the stage runs again on resume.
-            drop((frames, sequences));
-            for file in ["frames.rlds", "steps.rlds"] {
-                let _ = std::fs::remove_file(dir.join(file));
-            }
-            return Ok(StageStatus {
-                stage: c.name.clone(),
-                completed: false,
-                stopped: format!(
-                    "interrupted after {steps} frames; the partial dataset was discarded, a resumed run collects it again"
-                ),
-                episodes,
-                env_steps: steps,
-                wall_time_s: started.elapsed().as_secs_f64(),
-            });
+            out.discard();
+            break format!("interrupted after {steps} frames; the partial dataset was discarded, a resumed run collects it again");
         };
         // Cut where this stage's budget ends (a worker's episode may run on past it).
         let take = ep
@@ -139,10 +122,7 @@ pub(super) fn collect(
             .len()
             .min(usize::try_from(c.steps - steps).unwrap_or(usize::MAX));
         for (obs, row) in ep.frames.iter().zip(&ep.steps).take(take) {
-            frames.push(obs)?;
-            if let Some(w) = sequences.as_mut() {
-                w.push(&Obs::f32(&[3], row.to_vec()))?;
-            }
+            out.push(obs, row)?;
             steps += 1;
             if steps % 256 == 0 {
                 opts.events.progress(&c.name, steps, "");
@@ -151,20 +131,75 @@ pub(super) fn collect(
         if ep.ended && take == ep.frames.len() {
             episodes += 1;
         }
-    }
+    };
     drop(source);
-    frames.finish()?;
-    if let Some(w) = sequences {
-        w.finish()?;
+    let completed = steps >= c.steps;
+    if completed {
+        out.finish()?;
     }
     Ok(StageStatus {
         stage: c.name.clone(),
-        completed: true,
-        stopped: format!("collected {steps} frames over {} episodes", episodes + 1),
+        completed,
+        stopped,
         episodes,
         env_steps: steps,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// A Collect stage's datasets: `frames.rlds`, and `steps.rlds` with `sequences: true`.
+struct Datasets {
+    dir: PathBuf,
+    frames: Option<dataset::Writer>,
+    steps: Option<dataset::Writer>,
+}
+
+impl Datasets {
+    /// Starts the datasets of stage `c` in `dir`, for frames of `space`.
+    fn create(dir: &Path, space: &Space, c: &CollectStage) -> Result<Datasets> {
+        let frames = dataset::Writer::create(&dir.join("frames.rlds"), space, c.steps)?;
+        let steps = match c.sequences {
+            true => Some(dataset::Writer::create(
+                &dir.join("steps.rlds"),
+                &Space::vector(&[3]),
+                c.steps,
+            )?),
+            false => None,
+        };
+        Ok(Datasets {
+            dir: dir.to_path_buf(),
+            frames: Some(frames),
+            steps,
+        })
+    }
+
+    /// Appends a frame and its (action, reward, ended) row.
+    fn push(&mut self, obs: &Obs, row: &[f32; 3]) -> Result<()> {
+        if let Some(w) = self.frames.as_mut() {
+            w.push(obs)?;
+        }
+        if let Some(w) = self.steps.as_mut() {
+            w.push(&Obs::f32(&[3], row.to_vec()))?;
+        }
+        Ok(())
+    }
+
+    /// Records the frame counts: the datasets are complete.
+    fn finish(self) -> Result<()> {
+        for w in [self.frames, self.steps].into_iter().flatten() {
+            w.finish()?;
+        }
+        Ok(())
+    }
+
+    /// Removes what was written.
+    fn discard(&mut self) {
+        self.frames = None;
+        self.steps = None;
+        for file in ["frames.rlds", "steps.rlds"] {
+            let _ = std::fs::remove_file(self.dir.join(file));
+        }
+    }
 }
 
 /// Where a Collect stage's episodes come from: recorded here, or by a pool of workers that keeps
