@@ -25,9 +25,11 @@ use crate::loader::LoadedPlugin;
 use crate::lock::{Holder, Lock};
 use crate::scenario::{self, Scenario};
 use anyhow::{Context, Result};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
 
 /// Where cache entries live: `$RLRT_CACHE`, else `runs/.cache`.
 pub fn default_dir() -> PathBuf {
@@ -70,8 +72,28 @@ pub struct Cache {
     reuse: bool,
 }
 
+/// The BLAKE3 hash of a binary of this process (the rlrt executable, a loaded plugin), in hex:
+/// the cache key and `meta.json` both name the binaries by it, so it is hashed once per process
+/// for each (path, length, modification time).
+pub(crate) fn binary_digest(path: &Path) -> Result<String> {
+    type Seen = BTreeMap<(PathBuf, u64, Option<std::time::SystemTime>), String>;
+    static DIGESTS: Mutex<Seen> = Mutex::new(BTreeMap::new());
+    let meta = std::fs::metadata(path)
+        .with_context(|| format!("reading {} for the cache key", path.display()))?;
+    let id = (path.to_path_buf(), meta.len(), meta.modified().ok());
+    if let Some(d) = DIGESTS.lock().unwrap_or_else(|e| e.into_inner()).get(&id) {
+        return Ok(d.clone());
+    }
+    let digest = file_digest(path)?;
+    DIGESTS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .insert(id, digest.clone());
+    Ok(digest)
+}
+
 /// The BLAKE3 hash of a file's content, in hex.
-pub(crate) fn file_digest(path: &Path) -> Result<String> {
+fn file_digest(path: &Path) -> Result<String> {
     let mut file = std::fs::File::open(path)
         .with_context(|| format!("reading {} for the cache key", path.display()))?;
     let mut hasher = blake3::Hasher::new();
@@ -94,9 +116,9 @@ impl Cache {
     pub fn new(root: PathBuf, plugins: &[LoadedPlugin]) -> Result<Cache> {
         let mut salt = format!("rlrt {}; ", rlrt_core::plugin::FRAMEWORK_VERSION);
         let exe = std::env::current_exe().context("finding the rlrt executable")?;
-        salt += &format!("executable {}; ", file_digest(&exe)?);
+        salt += &format!("executable {}; ", binary_digest(&exe)?);
         for p in plugins {
-            salt += &format!("{} {} {}; ", p.package, p.version, file_digest(&p.file)?);
+            salt += &format!("{} {} {}; ", p.package, p.version, binary_digest(&p.file)?);
         }
         Ok(Cache {
             root,

@@ -93,10 +93,10 @@ pub fn meta_json(seed: u64, scenario_file: &Path, plugins: &[LoadedPlugin]) -> s
         "scenario_file": scenario_file.display().to_string(),
         "plugins": plugins.iter().map(|p| serde_json::json!({
             "name": p.name, "package": p.package, "version": p.version, "file": p.file.display().to_string(),
-            "blake3": crate::cache::file_digest(&p.file).ok(),
+            "blake3": crate::cache::binary_digest(&p.file).ok(),
         })).collect::<Vec<_>>(),
         "executable": exe.as_ref().map(|e| e.display().to_string()),
-        "executable_blake3": exe.as_deref().and_then(|e| crate::cache::file_digest(e).ok()),
+        "executable_blake3": exe.as_deref().and_then(|e| crate::cache::binary_digest(e).ok()),
         "git_commit": commit,
         "host": gethostname::gethostname().to_string_lossy(),
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
